@@ -1,0 +1,193 @@
+//! Solver configuration: a serde-friendly description, validated once into typed choices.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use thiserror::Error;
+
+/// Hydrodynamics formulation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SchemeKind {
+    /// Standard SPH, density-energy with grad-h (Springel & Hernquist 2002).
+    Ssph,
+}
+
+/// Operator that stands in for the kernel gradient in the pair terms.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GradientKind {
+    /// The analytic kernel gradient.
+    Std,
+}
+
+impl SchemeKind {
+    pub const ALL: &'static [SchemeKind] = &[SchemeKind::Ssph];
+    pub fn name(self) -> &'static str {
+        match self {
+            SchemeKind::Ssph => "ssph",
+        }
+    }
+}
+
+impl GradientKind {
+    pub const ALL: &'static [GradientKind] = &[GradientKind::Std];
+    pub fn name(self) -> &'static str {
+        match self {
+            GradientKind::Std => "std",
+        }
+    }
+}
+
+macro_rules! parse_by_name {
+    ($t:ty, $what:literal) => {
+        impl std::str::FromStr for $t {
+            type Err = ConfigError;
+            fn from_str(s: &str) -> Result<Self, ConfigError> {
+                Self::ALL
+                    .iter()
+                    .copied()
+                    .find(|k| k.name() == s)
+                    .ok_or_else(|| ConfigError::Unknown {
+                        what: $what,
+                        value: s.to_string(),
+                        choices: Self::ALL
+                            .iter()
+                            .map(|k| k.name())
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                    })
+            }
+        }
+        impl fmt::Display for $t {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+    };
+}
+parse_by_name!(SchemeKind, "scheme");
+parse_by_name!(GradientKind, "gradient");
+
+/// Everything the solver needs besides the initial state.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SolverConfig {
+    pub scheme: SchemeKind,
+    pub gradient: GradientKind,
+    /// Neighbour number; `None` takes 7 / 32 / 128 in 1D / 2D / 3D.
+    pub neighbours: Option<f64>,
+    /// Courant factor of dt = cfl min h / v_sig.
+    pub cfl: f64,
+    /// Artificial viscosity alpha (SSPH, DISPH).
+    pub alpha: f64,
+    /// Signal-velocity coefficient beta in v_sig = c_i + c_j - beta w_ij.
+    pub beta: f64,
+    /// Balsara switch in 2D and 3D (always off in 1D).
+    pub balsara: bool,
+    /// Relative tolerance of the smoothing-length iteration.
+    pub h_tolerance: f64,
+    /// Threads; 0 takes every core.
+    pub threads: usize,
+    /// A timestep below this fraction of the target time is a collapse.
+    pub dt_floor: f64,
+}
+
+impl Default for SolverConfig {
+    fn default() -> Self {
+        Self {
+            scheme: SchemeKind::Ssph,
+            gradient: GradientKind::Std,
+            neighbours: None,
+            cfl: 0.3,
+            alpha: 1.0,
+            beta: 3.0,
+            balsara: true,
+            h_tolerance: 1e-8,
+            threads: 0,
+            dt_floor: 1e-12,
+        }
+    }
+}
+
+/// Project default neighbour numbers (seed slides).
+pub fn default_neighbours(dim: usize) -> f64 {
+    match dim {
+        1 => 7.0,
+        2 => 32.0,
+        _ => 128.0,
+    }
+}
+
+impl SolverConfig {
+    /// Check values and return the neighbour number for `dim`.
+    pub fn validate(&self, dim: usize) -> Result<f64, ConfigError> {
+        let n = self.neighbours.unwrap_or_else(|| default_neighbours(dim));
+        let bad = |name: &'static str, value: f64, need: &'static str| ConfigError::Invalid {
+            name,
+            value,
+            need,
+        };
+        if !(n.is_finite() && n >= 2.0) {
+            return Err(bad("neighbours", n, "a finite number >= 2"));
+        }
+        if !(self.cfl.is_finite() && self.cfl > 0.0 && self.cfl <= 1.0) {
+            return Err(bad("cfl", self.cfl, "0 < cfl <= 1"));
+        }
+        if !(self.alpha.is_finite() && self.alpha >= 0.0) {
+            return Err(bad("alpha", self.alpha, "alpha >= 0"));
+        }
+        if !(self.beta.is_finite() && self.beta >= 0.0) {
+            return Err(bad("beta", self.beta, "beta >= 0"));
+        }
+        if !(self.h_tolerance > 0.0 && self.h_tolerance < 1e-2) {
+            return Err(bad("h_tolerance", self.h_tolerance, "0 < tol < 1e-2"));
+        }
+        if !(self.dt_floor > 0.0 && self.dt_floor < 1.0) {
+            return Err(bad("dt_floor", self.dt_floor, "0 < dt_floor < 1"));
+        }
+        Ok(n)
+    }
+}
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ConfigError {
+    #[error("unknown {what} '{value}' (choose one of: {choices})")]
+    Unknown {
+        what: &'static str,
+        value: String,
+        choices: String,
+    },
+    #[error("invalid {name} = {value}: need {need}")]
+    Invalid {
+        name: &'static str,
+        value: f64,
+        need: &'static str,
+    },
+    #[error("invalid initial state: {0}")]
+    State(String),
+    #[error("{0}")]
+    Combination(String),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parse_and_validate() {
+        assert_eq!("ssph".parse::<SchemeKind>().unwrap(), SchemeKind::Ssph);
+        let e = "sphh".parse::<SchemeKind>().unwrap_err().to_string();
+        assert!(
+            e.contains("unknown scheme 'sphh'") && e.contains("ssph"),
+            "{e}"
+        );
+        assert_eq!(SolverConfig::default().validate(2).unwrap(), 32.0);
+        let cfg = SolverConfig {
+            cfl: -1.0,
+            ..Default::default()
+        };
+        assert!(cfg.validate(1).unwrap_err().to_string().contains("cfl"));
+        let parsed: Result<SolverConfig, _> = serde_json::from_str(r#"{"cfl": 0.2, "nope": 1}"#);
+        assert!(parsed.is_err());
+    }
+}

@@ -1,0 +1,44 @@
+//! Conserved totals: mass, momentum, angular momentum, energy.
+
+use crate::domain::Vector;
+use crate::integrate::cross3;
+
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Totals {
+    pub mass: f64,
+    /// Linear momentum (components beyond the dimension are zero).
+    pub momentum: [f64; 3],
+    /// Angular momentum about the origin (zero in 1D; only z in 2D).
+    pub angular_momentum: [f64; 3],
+    pub kinetic: f64,
+    pub internal: f64,
+    pub energy: f64,
+}
+
+impl Totals {
+    /// Sums in particle order (deterministic).
+    pub fn of<const D: usize>(x: &[Vector<D>], v: &[Vector<D>], m: &[f64], u: &[f64]) -> Self {
+        let mut t = Totals {
+            mass: 0.0,
+            momentum: [0.0; 3],
+            angular_momentum: [0.0; 3],
+            kinetic: 0.0,
+            internal: 0.0,
+            energy: 0.0,
+        };
+        for i in 0..x.len() {
+            t.mass += m[i];
+            for k in 0..D {
+                t.momentum[k] += m[i] * v[i][k];
+            }
+            let l = cross3(&x[i], &v[i]) * m[i];
+            for k in 0..3 {
+                t.angular_momentum[k] += l[k];
+            }
+            t.kinetic += 0.5 * m[i] * v[i].norm_squared();
+            t.internal += m[i] * u[i];
+        }
+        t.energy = t.kinetic + t.internal;
+        t
+    }
+}

@@ -1,0 +1,202 @@
+//! Smoothing length from a constant neighbour number, summation density and the grad-h factor.
+
+use crate::domain::{Domain, Vector};
+use crate::kernel::{Kernel, ball_factor};
+use crate::neighbours::NeighbourList;
+
+/// Outcome of one particle's h iteration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum HStatus {
+    Converged,
+    /// The root lies beyond the search radius; retry with at least this radius.
+    NeedsRadius(f64),
+    /// Newton with bisection did not meet the tolerance.
+    NoConvergence,
+}
+
+/// Per-particle result of the density pass.
+#[derive(Clone, Copy, Debug)]
+pub struct Density {
+    pub h: f64,
+    /// Weighted density sum_j w_j W_ij(h_i): mass density for w = m.
+    pub rho: f64,
+    /// d rho / d h at fixed positions.
+    pub drho_dh: f64,
+    pub iterations: u32,
+    pub status: HStatus,
+}
+
+impl Density {
+    /// Grad-h factor f = [1 + h/(d rho) d rho/dh]^-1 (Springel & Hernquist 2002, with 3 -> d).
+    pub fn gradh<const D: usize>(&self) -> f64 {
+        1.0 / (1.0 + self.h / (D as f64 * self.rho) * self.drho_dh)
+    }
+}
+
+/// One neighbour seen from particle i: separation r_i - r_j, distance, index.
+#[derive(Clone, Copy, Debug)]
+pub struct Near<const D: usize> {
+    pub dx: Vector<D>,
+    pub r: f64,
+    pub j: u32,
+}
+
+/// Fill `buf` with i's candidate neighbours (the list, in its fixed order).
+#[inline]
+pub fn gather<const D: usize>(
+    i: usize,
+    x: &[Vector<D>],
+    list: &NeighbourList,
+    domain: &Domain<D>,
+    buf: &mut Vec<Near<D>>,
+) {
+    buf.clear();
+    let xi = x[i];
+    for &j in list.of(i) {
+        let dx = domain.separation(&xi, &x[j as usize]);
+        buf.push(Near {
+            dx,
+            r: dx.norm(),
+            j,
+        });
+    }
+}
+
+/// Solve `sum_j w_j W(r_j, h) h^d = w_i N_ngb / A_d` for h (including the self term), by Newton
+/// iteration inside a bracket [0, search radius], falling back to bisection.
+///
+/// `weight(j)` is m_j for a mass-density constraint or 1 for a number-density one.
+#[allow(clippy::too_many_arguments)]
+pub fn solve_h<K: Kernel, const D: usize>(
+    kernel: &K,
+    near: &[Near<D>],
+    weight: impl Fn(usize) -> f64,
+    w_self: f64,
+    h_guess: f64,
+    search: f64,
+    n_ngb: f64,
+    tol: f64,
+) -> Density {
+    let target = w_self * n_ngb / ball_factor(D);
+    let hd = |h: f64| h.powi(D as i32);
+    // g(h) = sum w W h^d - target is increasing in h, and g(0+) < 0 because W(0) h^d = sigma w(0).
+    let eval = |h: f64| {
+        let (w0, _, dh0) = kernel.all::<D>(0.0, h);
+        let mut rho = w_self * w0;
+        let mut drho = w_self * dh0;
+        for n in near {
+            if n.r < h {
+                let (w, _, dh) = kernel.all::<D>(n.r, h);
+                let wj = weight(n.j as usize);
+                rho += wj * w;
+                drho += wj * dh;
+            }
+        }
+        let g = rho * hd(h) - target;
+        // d(rho h^d)/dh
+        let dg = drho * hd(h) + D as f64 * rho * hd(h) / h;
+        (g, dg, rho, drho)
+    };
+    let (g_hi, _, _, _) = eval(search);
+    if g_hi < 0.0 {
+        // rho h^d grows at most like h^d beyond the search radius: a safe first step out.
+        let grow = ((target / (g_hi + target).max(1e-300 * target)).powf(1.0 / D as f64)).max(1.26);
+        return Density {
+            h: search,
+            rho: 0.0,
+            drho_dh: 0.0,
+            iterations: 0,
+            status: HStatus::NeedsRadius(search * grow.min(4.0)),
+        };
+    }
+    let (mut lo, mut hi) = (0.0, search);
+    let mut h = if h_guess > 0.0 && h_guess < search {
+        h_guess
+    } else {
+        0.8 * search
+    };
+    for it in 1..=100 {
+        let (g, dg, rho, drho) = eval(h);
+        if g < 0.0 {
+            lo = h;
+        } else {
+            hi = h;
+        }
+        let mut next = h - g / dg;
+        if !(next > lo && next < hi) || !next.is_finite() {
+            next = 0.5 * (lo + hi);
+        }
+        if (next - h).abs() <= tol * h || g == 0.0 {
+            // Newton's last correction is below tol: report the state at `h` consistently.
+            return Density {
+                h,
+                rho,
+                drho_dh: drho,
+                iterations: it,
+                status: HStatus::Converged,
+            };
+        }
+        h = next;
+    }
+    Density {
+        h,
+        rho: 0.0,
+        drho_dh: 0.0,
+        iterations: 100,
+        status: HStatus::NoConvergence,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::QuinticSpline;
+    use crate::neighbours::{CellGrid, build_lists};
+
+    fn lattice_2d(n: usize) -> (Vec<Vector<2>>, Domain<2>) {
+        let dx = 1.0 / n as f64;
+        let mut x = Vec::new();
+        for a in 0..n {
+            for b in 0..n {
+                x.push(Vector::<2>::new(
+                    (a as f64 + 0.5) * dx,
+                    (b as f64 + 0.5) * dx,
+                ));
+            }
+        }
+        (
+            x,
+            Domain::periodic(Vector::<2>::zeros(), Vector::<2>::repeat(1.0)),
+        )
+    }
+
+    #[test]
+    fn lattice_h_matches_neighbour_number_and_gradh_near_one() {
+        let n = 24;
+        let (x, domain) = lattice_2d(n);
+        let dx = 1.0 / n as f64;
+        let m = dx * dx; // rho = 1
+        let search = vec![4.0 * dx; x.len()];
+        let mut grid = CellGrid::new();
+        let mut list = NeighbourList::default();
+        build_lists(&mut grid, &x, &search, &domain, &mut list);
+        let mut buf = Vec::new();
+        let k = QuinticSpline;
+        for i in [0, 77, 300] {
+            gather(i, &x, &list, &domain, &mut buf);
+            // start 30% off
+            let d = solve_h(&k, &buf, |_| m, m, 2.2 * dx, 4.0 * dx, 32.0, 1e-10);
+            assert_eq!(d.status, HStatus::Converged);
+            // the continuum answer is h = sqrt(32/pi) dx = 3.192 dx; the lattice sum deviates slightly
+            assert!((d.h / dx - 3.192).abs() < 0.03, "h/dx = {}", d.h / dx);
+            assert!((d.rho - 1.0).abs() < 0.01, "rho = {}", d.rho);
+            assert!((d.rho * d.h * d.h - m * 32.0 / std::f64::consts::PI).abs() < 1e-9 * m);
+            assert!((d.gradh::<2>() - 1.0).abs() < 0.02);
+            assert!(d.iterations < 20);
+        }
+        // a too-small search radius is reported, not hidden
+        gather(5, &x, &list, &domain, &mut buf);
+        let d = solve_h(&k, &buf, |_| m, m, 2.0 * dx, 2.0 * dx, 32.0, 1e-10);
+        assert!(matches!(d.status, HStatus::NeedsRadius(r) if r > 2.0 * dx));
+    }
+}
