@@ -10,6 +10,10 @@ use thiserror::Error;
 pub enum SchemeKind {
     /// Standard SPH, density-energy with grad-h (Springel & Hernquist 2002).
     Ssph,
+    /// Density-independent SPH, pressure-energy (Saitoh & Makino 2013; Hopkins 2013 grad-h).
+    Disph,
+    /// Godunov SPH with an exact Riemann solver per pair (Cha & Whitworth 2003).
+    Gsph,
 }
 
 /// Operator that stands in for the kernel gradient in the pair terms.
@@ -18,22 +22,61 @@ pub enum SchemeKind {
 pub enum GradientKind {
     /// The analytic kernel gradient.
     Std,
+    /// Integral approach, tau from neighbour volumes m_j/rho_j (Garcia-Senz et al. 2012).
+    JIa,
+    /// Integral approach, tau from the covariance of neighbour positions (own volume).
+    IIa,
+}
+
+/// Slope limiter of the GSPH MUSCL reconstruction; `None` is first order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LimiterKind {
+    None,
+    Minmod,
+    VanAlbada,
+    VanLeer,
+    Superbee,
 }
 
 impl SchemeKind {
-    pub const ALL: &'static [SchemeKind] = &[SchemeKind::Ssph];
+    pub const ALL: &'static [SchemeKind] = &[SchemeKind::Ssph, SchemeKind::Disph, SchemeKind::Gsph];
     pub fn name(self) -> &'static str {
         match self {
             SchemeKind::Ssph => "ssph",
+            SchemeKind::Disph => "disph",
+            SchemeKind::Gsph => "gsph",
         }
     }
 }
 
 impl GradientKind {
-    pub const ALL: &'static [GradientKind] = &[GradientKind::Std];
+    pub const ALL: &'static [GradientKind] =
+        &[GradientKind::Std, GradientKind::JIa, GradientKind::IIa];
     pub fn name(self) -> &'static str {
         match self {
             GradientKind::Std => "std",
+            GradientKind::JIa => "j-ia",
+            GradientKind::IIa => "i-ia",
+        }
+    }
+}
+
+impl LimiterKind {
+    pub const ALL: &'static [LimiterKind] = &[
+        LimiterKind::None,
+        LimiterKind::Minmod,
+        LimiterKind::VanAlbada,
+        LimiterKind::VanLeer,
+        LimiterKind::Superbee,
+    ];
+    pub fn name(self) -> &'static str {
+        match self {
+            LimiterKind::None => "none",
+            LimiterKind::Minmod => "minmod",
+            LimiterKind::VanAlbada => "van-albada",
+            LimiterKind::VanLeer => "van-leer",
+            LimiterKind::Superbee => "superbee",
         }
     }
 }
@@ -67,6 +110,7 @@ macro_rules! parse_by_name {
 }
 parse_by_name!(SchemeKind, "scheme");
 parse_by_name!(GradientKind, "gradient");
+parse_by_name!(LimiterKind, "limiter");
 
 /// Everything the solver needs besides the initial state.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -74,6 +118,15 @@ parse_by_name!(GradientKind, "gradient");
 pub struct SolverConfig {
     pub scheme: SchemeKind,
     pub gradient: GradientKind,
+    /// MUSCL limiter, GSPH only (None there means van Leer).
+    pub limiter: Option<LimiterKind>,
+    /// GSPH: grad-h (Omega) factors in the pair terms (physics.md §4.1); off by default.
+    pub gsph_gradh: bool,
+    /// Keep the grad-h factors f_i, f_j under an IA gradient (the seed slides' SSPH + IA
+    /// equation of motion); off by default because it spoils i-IA's exact heating (§7.1).
+    pub ia_gradh: bool,
+    /// IA: a particle whose tau has condition number above this uses the kernel gradient.
+    pub kappa_max: f64,
     /// Neighbour number; `None` takes 7 / 32 / 128 in 1D / 2D / 3D.
     pub neighbours: Option<f64>,
     /// Courant factor of dt = cfl min h / v_sig.
@@ -97,6 +150,10 @@ impl Default for SolverConfig {
         Self {
             scheme: SchemeKind::Ssph,
             gradient: GradientKind::Std,
+            limiter: None,
+            gsph_gradh: false,
+            ia_gradh: false,
+            kappa_max: 1e3,
             neighbours: None,
             cfl: 0.3,
             alpha: 1.0,
@@ -145,7 +202,35 @@ impl SolverConfig {
         if !(self.dt_floor > 0.0 && self.dt_floor < 1.0) {
             return Err(bad("dt_floor", self.dt_floor, "0 < dt_floor < 1"));
         }
+        if !(self.kappa_max.is_finite() && self.kappa_max >= 1.0) {
+            return Err(bad("kappa_max", self.kappa_max, "kappa_max >= 1"));
+        }
+        if self.limiter.is_some() && self.scheme != SchemeKind::Gsph {
+            return Err(ConfigError::Combination(format!(
+                "a limiter only applies to gsph, not to {}",
+                self.scheme
+            )));
+        }
+        if self.gsph_gradh && self.scheme != SchemeKind::Gsph {
+            return Err(ConfigError::Combination(format!(
+                "gsph_gradh only applies to gsph, not to {}",
+                self.scheme
+            )));
+        }
+        if self.ia_gradh && self.gradient == GradientKind::Std {
+            return Err(ConfigError::Combination(
+                "ia_gradh only applies to the j-ia and i-ia gradients".into(),
+            ));
+        }
         Ok(n)
+    }
+
+    /// The limiter a GSPH run uses (van Leer unless chosen), None for other schemes.
+    pub fn effective_limiter(&self) -> Option<LimiterKind> {
+        match self.scheme {
+            SchemeKind::Gsph => Some(self.limiter.unwrap_or(LimiterKind::VanLeer)),
+            _ => None,
+        }
     }
 }
 

@@ -162,6 +162,12 @@ impl<const D: usize> Simulation<D> {
         cfg: &SolverConfig,
     ) -> Result<Self, ConfigError> {
         let n_ngb = cfg.validate(D)?;
+        if (cfg.scheme, cfg.gradient) != (SchemeKind::Ssph, GradientKind::Std) {
+            return Err(ConfigError::Combination(format!(
+                "{} with the {} gradient is not implemented yet",
+                cfg.scheme, cfg.gradient
+            )));
+        }
         if !(gamma.is_finite() && gamma > 1.0) {
             return Err(ConfigError::Invalid {
                 name: "gamma",
@@ -533,6 +539,19 @@ impl<const D: usize> Simulation<D> {
         });
     }
 
+    /// Redo the whole evaluation (neighbours, h, density, forces) at the current state.
+    pub fn recompute(&mut self) -> Result<(), FailureReason> {
+        self.evaluate()
+    }
+
+    /// Redo only the force pass on the current neighbour lists and densities; returns the
+    /// pair interactions it evaluated (for benchmarks).
+    pub fn recompute_forces(&mut self) -> u64 {
+        let before = self.counters.pairs;
+        self.forces();
+        self.counters.pairs - before
+    }
+
     fn forces(&mut self) {
         let inp = PairInput {
             x: &self.x,
@@ -564,6 +583,7 @@ impl<const D: usize> Simulation<D> {
                         .collect_into_vec(out);
                 });
             }
+            _ => unreachable!("rejected in Simulation::new"),
         }
         self.counters.pairs += self.force.iter().map(|f| f.pairs as u64).sum::<u64>();
     }

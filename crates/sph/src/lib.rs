@@ -13,11 +13,11 @@ pub mod kernel;
 #[path = "neighbours_stub.rs"]
 pub mod neighbours;
 pub mod particles;
-// pub mod riemann;
+pub mod riemann;
 pub mod scheme;
 pub mod smoothing;
 
-pub use config::{ConfigError, GradientKind, SchemeKind, SolverConfig};
+pub use config::{ConfigError, GradientKind, LimiterKind, SchemeKind, SolverConfig};
 pub use diagnostics::Totals;
 pub use domain::{Domain, Vector};
 pub use integrate::{Counters, Failure, FailureReason, Simulation, Status};

@@ -1,0 +1,100 @@
+//! Exact solutions as CSV.
+
+use anyhow::{Context, Result, ensure};
+use clap::Subcommand;
+use std::io::Write;
+
+use sph::riemann::{ExactRiemann, Primitive};
+
+#[derive(Subcommand)]
+pub enum ExactCmd {
+    /// Exact Riemann problem (ideal gas): columns x,rho,u,p,e with e the specific internal energy.
+    Riemann {
+        /// Left state RHO,U,P.
+        #[arg(long, allow_hyphen_values = true)]
+        left: String,
+        /// Right state RHO,U,P.
+        #[arg(long, allow_hyphen_values = true)]
+        right: String,
+        #[arg(long, default_value_t = 1.4)]
+        gamma: f64,
+        /// Initial discontinuity position.
+        #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+        x0: f64,
+        /// Time.
+        #[arg(long)]
+        t: f64,
+        /// Number of evenly spaced points, ends included.
+        #[arg(long, default_value_t = 101)]
+        n: usize,
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        xmin: f64,
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        xmax: f64,
+    },
+}
+
+fn state(s: &str, side: &str) -> Result<Primitive> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("--{side} '{s}': expected three numbers RHO,U,P"))?;
+    ensure!(
+        v.len() == 3,
+        "--{side} '{s}': expected three numbers RHO,U,P, got {}",
+        v.len()
+    );
+    Ok(Primitive {
+        rho: v[0],
+        u: v[1],
+        p: v[2],
+    })
+}
+
+pub fn exact(cmd: ExactCmd) -> Result<()> {
+    match cmd {
+        ExactCmd::Riemann {
+            left,
+            right,
+            gamma,
+            x0,
+            t,
+            n,
+            xmin,
+            xmax,
+        } => {
+            let (l, r) = (state(&left, "left")?, state(&right, "right")?);
+            ensure!(
+                t.is_finite() && t >= 0.0,
+                "--t must be a non-negative time, got {t}"
+            );
+            ensure!(n >= 2, "--n must be at least 2, got {n}");
+            ensure!(
+                xmin.is_finite() && xmax.is_finite() && xmax > xmin,
+                "need --xmin < --xmax"
+            );
+            let sol = ExactRiemann::new(l, r, gamma)?;
+            let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+            writeln!(out, "x,rho,u,p,e")?;
+            for k in 0..n {
+                let x = xmin + (xmax - xmin) * k as f64 / (n - 1) as f64;
+                let s = if t > 0.0 {
+                    sol.sample((x - x0) / t)
+                } else if x < x0 {
+                    l
+                } else {
+                    r
+                };
+                let e = if s.rho > 0.0 {
+                    s.p / ((gamma - 1.0) * s.rho)
+                } else {
+                    0.0
+                };
+                writeln!(out, "{x},{},{},{},{e}", s.rho, s.u, s.p)?;
+            }
+            out.flush()?;
+            Ok(())
+        }
+    }
+}

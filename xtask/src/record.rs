@@ -1,0 +1,177 @@
+//! Run records and snapshot files, always written to a temporary name and then renamed.
+
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fs;
+use std::io::Write;
+use std::path::Path;
+
+use sph::Snapshot;
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RunSpec {
+    pub problem: String,
+    pub scheme: String,
+    pub gradient: String,
+    /// Only for gsph; null otherwise.
+    pub limiter: Option<String>,
+    pub kernel: String,
+    pub n: usize,
+    pub t_end: f64,
+    pub dimension: usize,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct FailureRecord {
+    pub t: f64,
+    pub step: u64,
+    pub reason: String,
+    pub class: String,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RunRecord {
+    pub spec: RunSpec,
+    /// "ok" or "failed".
+    pub status: String,
+    pub failure: Option<FailureRecord>,
+    /// Metrics of the last snapshot written (the failure time for a failed run).
+    pub metrics: BTreeMap<String, f64>,
+    pub particles: usize,
+    pub steps: u64,
+    pub t_reached: f64,
+    pub wall_seconds: f64,
+    pub threads: usize,
+    pub particle_updates_per_second_per_core: f64,
+    /// Ordered pair interactions (i, j) of the force passes per wall second.
+    pub pair_interactions_per_second: f64,
+    /// Relative change of total energy between t = 0 and the end.
+    pub energy_drift: f64,
+    pub crate_version: String,
+    pub git_commit: String,
+    /// Snapshot paths relative to the run directory, in time order.
+    pub snapshots: Vec<String>,
+}
+
+/// Write `bytes` to `path` through a temporary sibling and a rename, so that readers never see
+/// half a file and an existing good file survives a failed write.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create directory {}", dir.display()))?;
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| -> std::io::Result<()> {
+        let mut f = fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("cannot write {}", path.display()))
+}
+
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let mut s = serde_json::to_string_pretty(value)?;
+    s.push('\n');
+    write_atomic(path, s.as_bytes())
+}
+
+pub fn read_record(path: &Path) -> Result<RunRecord> {
+    let text =
+        fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a valid run record", path.display()))
+}
+
+/// Snapshot as CSV: `x[,y[,z]],vx[,vy[,vz]],m,rho,p,u,h,tag`, full precision (shortest round-trip).
+pub fn snapshot_csv<const D: usize>(s: &Snapshot<D>) -> Result<Vec<u8>> {
+    let axes = ["x", "y", "z"];
+    let mut header: Vec<String> = axes[..D].iter().map(|a| a.to_string()).collect();
+    header.extend(axes[..D].iter().map(|a| format!("v{a}")));
+    header.extend(["m", "rho", "p", "u", "h", "tag"].map(String::from));
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(&header)?;
+    let mut row: Vec<String> = Vec::with_capacity(header.len());
+    for i in 0..s.len() {
+        row.clear();
+        row.extend(s.x[i].iter().map(|c| c.to_string()));
+        row.extend(s.v[i].iter().map(|c| c.to_string()));
+        for v in [s.m[i], s.rho[i], s.p[i], s.u[i], s.h[i]] {
+            row.push(v.to_string());
+        }
+        row.push(s.tag[i].to_string());
+        w.write_record(&row)?;
+    }
+    Ok(w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))?)
+}
+
+/// Parse a snapshot written by `snapshot_csv` (the time comes from the caller).
+pub fn parse_snapshot<const D: usize>(text: &str, t: f64, what: &str) -> Result<Snapshot<D>> {
+    let mut r = csv::Reader::from_reader(text.as_bytes());
+    let header = r
+        .headers()
+        .with_context(|| format!("{what}: no header"))?
+        .clone();
+    let want = 2 * D + 6;
+    anyhow::ensure!(
+        header.len() == want,
+        "{what}: expected {want} columns for a {D}D snapshot, found {}",
+        header.len()
+    );
+    let mut s = Snapshot::<D> {
+        t,
+        ..Default::default()
+    };
+    for (line, rec) in r.records().enumerate() {
+        let rec = rec.with_context(|| format!("{what}: malformed row {}", line + 2))?;
+        let num = |k: usize| -> Result<f64> {
+            rec.get(k)
+                .and_then(|v| v.parse::<f64>().ok())
+                .with_context(|| {
+                    format!("{what}: row {} column {} is not a number", line + 2, k + 1)
+                })
+        };
+        let mut x = sph::Vector::<D>::zeros();
+        let mut v = sph::Vector::<D>::zeros();
+        for k in 0..D {
+            x[k] = num(k)?;
+            v[k] = num(D + k)?;
+        }
+        s.x.push(x);
+        s.v.push(v);
+        s.m.push(num(2 * D)?);
+        s.rho.push(num(2 * D + 1)?);
+        s.p.push(num(2 * D + 2)?);
+        s.u.push(num(2 * D + 3)?);
+        s.h.push(num(2 * D + 4)?);
+        s.tag.push(num(2 * D + 5)? as u32);
+    }
+    Ok(s)
+}
+
+/// The current commit, with "-dirty" for uncommitted changes; "unknown" outside a checkout.
+pub fn git_commit() -> String {
+    let run = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match run(&["rev-parse", "HEAD"]) {
+        Some(c) if !c.is_empty() => {
+            let dirty = run(&["status", "--porcelain", "--untracked-files=no"])
+                .is_some_and(|s| !s.is_empty());
+            if dirty { format!("{c}-dirty") } else { c }
+        }
+        _ => "unknown".into(),
+    }
+}
