@@ -1,6 +1,7 @@
 //! sphbench command line: run problems, verify against exact solutions, print exact profiles.
 
 mod exact;
+mod matrix;
 mod record;
 mod run;
 mod verify;
@@ -66,6 +67,8 @@ enum Cmd {
         #[arg(long, default_value = "reference/verify.json")]
         bounds: PathBuf,
     },
+    /// Run the scheme x gradient x limiter matrix over problems (resumable; finished runs are skipped)
+    Matrix(matrix::MatrixArgs),
     /// Print exact solutions as CSV on stdout.
     Exact {
         #[command(subcommand)]
@@ -145,6 +148,7 @@ fn main() -> ExitCode {
             Ok(ExitCode::SUCCESS)
         })(),
         Cmd::Verify { quick, out, bounds } => verify::verify(quick, out.as_deref(), &bounds),
+        Cmd::Matrix(args) => matrix::matrix(args),
         Cmd::Exact { which } => exact::exact(which).map(|()| ExitCode::SUCCESS),
     };
     match result {

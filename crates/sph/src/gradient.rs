@@ -44,3 +44,145 @@ impl<K: Kernel, const D: usize> PairGradient<D> for KernelGradient<K> {
         (dx * gi, dx * gj)
     }
 }
+
+/// Integral-approach replacement A_ij = tau_i^-1 (r_j - r_i) W_ij(h_i) and its h_j twin
+/// (Garcia-Senz et al. 2012). j-IA and i-IA differ only in how tau was assembled (see
+/// [`moments`]). A particle whose tau was ill-conditioned (`ok[i] == false`) falls back to the
+/// kernel gradient for its own terms, in every equation alike, so conservation survives.
+#[derive(Clone, Copy)]
+pub struct IaGradient<'a, K, const D: usize> {
+    pub kernel: K,
+    pub moments: &'a [Moments<D>],
+}
+
+impl<K: Kernel, const D: usize> PairGradient<D> for IaGradient<'_, K, D> {
+    #[inline(always)]
+    fn pair(
+        &self,
+        i: usize,
+        j: usize,
+        dx: &Vector<D>,
+        r: f64,
+        hi: f64,
+        hj: f64,
+    ) -> (Vector<D>, Vector<D>) {
+        let side = |k: usize, h: f64| {
+            let m = &self.moments[k];
+            if m.ok {
+                // r_j - r_i = -dx
+                -(m.tau_inv * dx) * self.kernel.w::<D>(r, h)
+            } else if r > 0.0 {
+                dx * (self.kernel.dw_dr::<D>(r, h) / r)
+            } else {
+                Vector::<D>::zeros()
+            }
+        };
+        (side(i, hi), side(j, hj))
+    }
+}
+
+pub type Matrix<const D: usize> = nalgebra::SMatrix<f64, D, D>;
+
+/// Which volume weights tau uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TauWeights {
+    /// Kernel gradient, no tau.
+    Kernel,
+    /// V_j = m_j / rho_j (j-IA).
+    Neighbour,
+    /// V = m_j / rho_i, the covariance form (i-IA); for unequal masses this is the
+    /// energy-consistent (1/rho_i) sum_j m_j dr dr W, not sum dr dr W / sum W.
+    Own,
+}
+
+/// Per-particle gradient data: the inverse IA matrix (if used), and the gradients of rho, P
+/// and v (row a = grad v_a) with the chosen operator, in difference form.
+#[derive(Clone, Copy, Debug)]
+pub struct Moments<const D: usize> {
+    pub tau_inv: Matrix<D>,
+    /// tau was usable (well conditioned); false also for the kernel operator.
+    pub ok: bool,
+    pub kappa: f64,
+    pub grad_rho: Vector<D>,
+    pub grad_p: Vector<D>,
+    pub grad_v: Matrix<D>,
+}
+
+/// Condition number max(1, |tau|_F |tau^-1|_F / d) (as GIZMO) and the inverse, of tau scaled
+/// by 1/h^2 so that neither over- nor underflows.
+pub fn invert_tau<const D: usize>(tau: &Matrix<D>, h: f64) -> Option<(Matrix<D>, f64)> {
+    let s = 1.0 / (h * h);
+    let t = tau * s;
+    let inv = t.try_inverse()?;
+    let kappa = (t.norm() * inv.norm() / D as f64).max(1.0);
+    kappa.is_finite().then(|| (inv * s, kappa))
+}
+
+/// Gradient data of particle i. `near` lists (dx = r_i - r_j, r, j) for candidates; only
+/// r < h_i contributes. `f` holds the fields (rho, p, v) whose gradients are wanted.
+#[allow(clippy::too_many_arguments)]
+pub fn moments<K: Kernel, const D: usize>(
+    kernel: &K,
+    weights: TauWeights,
+    kappa_max: f64,
+    i: usize,
+    near: &[crate::smoothing::Near<D>],
+    h: f64,
+    m: &[f64],
+    rho: &[f64],
+    p: &[f64],
+    v: &[Vector<D>],
+) -> Moments<D> {
+    let mut out = Moments {
+        tau_inv: Matrix::<D>::zeros(),
+        ok: false,
+        kappa: 1.0,
+        grad_rho: Vector::<D>::zeros(),
+        grad_p: Vector::<D>::zeros(),
+        grad_v: Matrix::<D>::zeros(),
+    };
+    let (rho_i, p_i, v_i) = (rho[i], p[i], v[i]);
+    if weights != TauWeights::Kernel {
+        let mut tau = Matrix::<D>::zeros();
+        let (mut gr, mut gp, mut gv) = (
+            Vector::<D>::zeros(),
+            Vector::<D>::zeros(),
+            Matrix::<D>::zeros(),
+        );
+        for n in near.iter().filter(|n| n.r < h) {
+            let j = n.j as usize;
+            let vol = match weights {
+                TauWeights::Neighbour => m[j] / rho[j],
+                _ => m[j] / rho_i,
+            };
+            let dr = -n.dx;
+            let wdr = dr * (vol * kernel.w::<D>(n.r, h));
+            tau += wdr * dr.transpose();
+            gr += wdr * (rho[j] - rho_i);
+            gp += wdr * (p[j] - p_i);
+            gv += (v[j] - v_i) * wdr.transpose();
+        }
+        if let Some((inv, kappa)) = invert_tau(&tau, h) {
+            out.kappa = kappa;
+            if kappa <= kappa_max {
+                out.tau_inv = inv;
+                out.ok = true;
+                out.grad_rho = inv * gr;
+                out.grad_p = inv * gp;
+                out.grad_v = gv * inv;
+                return out;
+            }
+        } else {
+            out.kappa = f64::INFINITY;
+        }
+    }
+    // kernel operator, difference form: grad f_i = (1/rho_i) sum_j m_j (f_j - f_i) grad_i W_ij
+    for n in near.iter().filter(|n| n.r < h && n.r > 0.0) {
+        let j = n.j as usize;
+        let g = n.dx * (m[j] / rho_i * kernel.dw_dr::<D>(n.r, h) / n.r);
+        out.grad_rho += g * (rho[j] - rho_i);
+        out.grad_p += g * (p[j] - p_i);
+        out.grad_v += (v[j] - v_i) * g.transpose();
+    }
+    out
+}

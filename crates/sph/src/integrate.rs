@@ -3,14 +3,18 @@
 use rayon::prelude::*;
 use std::fmt;
 
-use crate::config::{ConfigError, GradientKind, SchemeKind, SolverConfig};
+use crate::config::{ConfigError, GradientKind, LimiterKind, SchemeKind, SolverConfig};
 use crate::diagnostics::Totals;
 use crate::domain::{Domain, Vector};
-use crate::gradient::KernelGradient;
+use crate::gradient::{IaGradient, KernelGradient, Moments, PairGradient, TauWeights, moments};
 use crate::kernel::{Kernel, QuinticSpline, ball_factor};
+use crate::limiter::{FirstOrder, Minmod, Superbee, VanAlbada, VanLeer};
 use crate::neighbours::{CellGrid, NeighbourList, build_lists};
 use crate::particles::{Particles, Snapshot};
-use crate::scheme::{Force, PairInput, Viscosity, ssph, viscosity};
+use crate::scheme::disph::Disph;
+use crate::scheme::gsph::Gsph;
+use crate::scheme::ssph::Ssph;
+use crate::scheme::{Force, PairInput, Scheme, Viscosity, viscosity};
 use crate::smoothing::{Density, HStatus, Near, gather, solve_h};
 
 /// Why a run stopped early.
@@ -110,6 +114,13 @@ pub struct Counters {
     pub h_iterations: u64,
     /// Neighbour searches redone because some h outgrew its search radius.
     pub researches: u64,
+    /// IA: particles (summed over evaluations) whose tau exceeded kappa_max and that used
+    /// the kernel gradient instead.
+    pub ia_fallback_particles: u64,
+    /// IA: evaluations with at least one such particle.
+    pub ia_fallback_steps: u64,
+    /// GSPH: pairs whose reconstruction went non-positive and were done first order.
+    pub first_order_pairs: u64,
 }
 
 /// Ratio of the neighbour search radius to the last smoothing length.
@@ -141,15 +152,19 @@ pub struct Simulation<const D: usize> {
     p: Vec<f64>,
     c: Vec<f64>,
     f: Vec<f64>,
+    disph_gamma: Vec<f64>,
     balsara: Vec<f64>,
+    moments: Vec<Moments<D>>,
     force: Vec<Force<D>>,
-    dens: Vec<Density>,
+    dens: Vec<DensityOut>,
     search: Vec<f64>,
     grid: CellGrid<D>,
     list: NeighbourList,
     t: f64,
     step: u64,
     dt_next: f64,
+    /// Step of the last completed kick-drift (the MUSCL shift uses it).
+    dt_last: f64,
     counters: Counters,
 }
 
@@ -162,12 +177,6 @@ impl<const D: usize> Simulation<D> {
         cfg: &SolverConfig,
     ) -> Result<Self, ConfigError> {
         let n_ngb = cfg.validate(D)?;
-        if (cfg.scheme, cfg.gradient) != (SchemeKind::Ssph, GradientKind::Std) {
-            return Err(ConfigError::Combination(format!(
-                "{} with the {} gradient is not implemented yet",
-                cfg.scheme, cfg.gradient
-            )));
-        }
         if !(gamma.is_finite() && gamma > 1.0) {
             return Err(ConfigError::Invalid {
                 name: "gamma",
@@ -213,7 +222,9 @@ impl<const D: usize> Simulation<D> {
             p: vec![0.0; n],
             c: vec![0.0; n],
             f: vec![1.0; n],
+            disph_gamma: vec![0.0; n],
             balsara: vec![1.0; n],
+            moments: Vec::new(),
             force: Vec::with_capacity(n),
             dens: Vec::with_capacity(n),
             search: vec![0.0; n],
@@ -222,6 +233,7 @@ impl<const D: usize> Simulation<D> {
             t: 0.0,
             step: 0,
             dt_next: 0.0,
+            dt_last: 0.0,
             counters: Counters::default(),
         };
         for x in &mut sim.x {
@@ -288,6 +300,7 @@ impl<const D: usize> Simulation<D> {
             if dt >= remaining || remaining - dt < 1e-3 * dt {
                 dt = remaining;
             }
+            self.dt_last = dt;
             self.kdk(dt).map_err(fail)?;
             self.step += 1;
             if target - self.t <= 1e-14 * target.abs() || dt == remaining {
@@ -357,18 +370,14 @@ impl<const D: usize> Simulation<D> {
         Ok(())
     }
 
-    /// Neighbours, h and density, equation of state, forces and the next timestep, all from
-    /// the current positions and the predicted velocities and energies.
+    /// Neighbours, h and density, equation of state, gradients, forces and the next
+    /// timestep, all from the current positions and the predicted velocities and energies.
     fn evaluate(&mut self) -> Result<(), FailureReason> {
         if self.step % REORDER_EVERY == 0 {
             self.reorder();
         }
         self.density()?;
-        let g1 = self.gamma - 1.0;
-        for i in 0..self.x.len() {
-            self.p[i] = g1 * self.rho[i] * self.up[i];
-            self.c[i] = (self.gamma * g1 * self.up[i]).sqrt();
-        }
+        self.gradients();
         self.forces();
         self.counters.evaluations += 1;
         let mut dt = f64::INFINITY;
@@ -406,12 +415,14 @@ impl<const D: usize> Simulation<D> {
         permute(&mut self.up, &order);
     }
 
-    /// Solve every h, redoing the neighbour search for particles whose h outgrew its radius.
+    /// Solve every h, redoing the neighbour search for particles whose h outgrew its radius;
+    /// then densities, grad-h terms, the scheme's pressure and the sound speed.
     fn density(&mut self) -> Result<(), FailureReason> {
         let rmax = self.domain.max_periodic_radius();
         for (s, &h) in self.search.iter_mut().zip(&self.h) {
             *s = SEARCH_FACTOR * h;
         }
+        let disph = self.cfg.scheme == SchemeKind::Disph;
         for attempt in 0..8 {
             if let Some(i) = self.search.iter().position(|&s| !(s < rmax)) {
                 return Err(FailureReason::SmoothingLength {
@@ -431,9 +442,10 @@ impl<const D: usize> Simulation<D> {
                 &self.domain,
                 &mut self.list,
             );
-            let (x, m, h, search, list, domain, kernel) = (
+            let (x, m, up, h, search, list, domain, kernel) = (
                 &self.x,
                 &self.m,
+                &self.up,
                 &self.h,
                 &self.search,
                 &self.list,
@@ -448,13 +460,28 @@ impl<const D: usize> Simulation<D> {
                     .with_min_len(128)
                     .map_init(Vec::new, |buf: &mut Vec<Near<D>>, i| {
                         gather(i, x, list, domain, buf);
-                        solve_h(kernel, buf, |j| m[j], m[i], h[i], search[i], n_ngb, tol)
+                        if disph {
+                            // number-density constraint, then the energy density at that h
+                            let d = solve_h(kernel, buf, |_| 1.0, 1.0, h[i], search[i], n_ngb, tol);
+                            disph_sums(kernel, buf, d, i, m, up)
+                        } else {
+                            let d =
+                                solve_h(kernel, buf, |j| m[j], m[i], h[i], search[i], n_ngb, tol);
+                            let f = d.gradh::<D>();
+                            DensityOut {
+                                d,
+                                rho: d.rho,
+                                f,
+                                q: 0.0,
+                                disph_gamma: 0.0,
+                            }
+                        }
                     })
                     .collect_into_vec(dens);
             });
             let mut again = false;
-            for (i, d) in self.dens.iter().enumerate() {
-                match d.status {
+            for (i, o) in self.dens.iter().enumerate() {
+                match o.d.status {
                     HStatus::Converged => {}
                     HStatus::NeedsRadius(r) => {
                         self.search[i] = r;
@@ -468,28 +495,42 @@ impl<const D: usize> Simulation<D> {
                     }
                 }
             }
-            if !again {
-                self.counters.researches += attempt;
-                for (i, d) in self.dens.iter().enumerate() {
-                    self.counters.h_iterations += d.iterations as u64;
-                    self.h[i] = d.h;
-                    self.rho[i] = d.rho;
-                    self.f[i] = d.gradh::<D>();
-                    if !(d.rho > 0.0) {
-                        return Err(FailureReason::NonPositiveDensity {
-                            particle: i,
-                            value: d.rho,
-                        });
-                    }
-                }
-                self.velocity_switch();
-                return Ok(());
+            if again {
+                continue;
             }
+            self.counters.researches += attempt;
+            // IA replaces the kernel gradient: grad-h factors are 1 unless asked for (§7.1)
+            let ia = self.cfg.gradient != GradientKind::Std;
+            let keep_f = match self.cfg.scheme {
+                SchemeKind::Ssph | SchemeKind::Disph => !ia || self.cfg.ia_gradh,
+                SchemeKind::Gsph => self.cfg.gsph_gradh && (!ia || self.cfg.ia_gradh),
+            };
+            let g1 = self.gamma - 1.0;
+            for (i, o) in self.dens.iter().enumerate() {
+                self.counters.h_iterations += o.d.iterations as u64;
+                if !(o.rho > 0.0) {
+                    return Err(FailureReason::NonPositiveDensity {
+                        particle: i,
+                        value: o.rho,
+                    });
+                }
+                self.h[i] = o.d.h;
+                self.rho[i] = o.rho;
+                self.f[i] = if keep_f { o.f } else { 1.0 };
+                self.disph_gamma[i] = if keep_f { o.disph_gamma } else { 0.0 };
+                self.p[i] = if disph {
+                    g1 * o.q
+                } else {
+                    g1 * o.rho * self.up[i]
+                };
+                self.c[i] = (self.gamma * g1 * self.up[i]).sqrt();
+            }
+            return Ok(());
         }
         let i = self
             .dens
             .iter()
-            .position(|d| d.status != HStatus::Converged)
+            .position(|o| o.d.status != HStatus::Converged)
             .unwrap_or(0);
         Err(FailureReason::SmoothingLength {
             particle: i,
@@ -497,46 +538,70 @@ impl<const D: usize> Simulation<D> {
         })
     }
 
-    /// Balsara factors from div v and curl v at the final h (B = 1 in 1D or when disabled).
-    fn velocity_switch(&mut self) {
-        if D == 1 || !self.cfg.balsara {
+    /// IA matrices and per-particle gradients where the configuration uses them: tau for IA
+    /// gradients, grad rho / grad P / grad v for GSPH reconstruction, grad v for the Balsara
+    /// switch. All with the run's gradient operator, in difference form.
+    fn gradients(&mut self) {
+        let ia = match self.cfg.gradient {
+            GradientKind::Std => TauWeights::Kernel,
+            GradientKind::JIa => TauWeights::Neighbour,
+            GradientKind::IIa => TauWeights::Own,
+        };
+        let muscl = self
+            .cfg
+            .effective_limiter()
+            .is_some_and(|l| l != LimiterKind::None);
+        let balsara = D > 1 && self.cfg.balsara && self.cfg.scheme != SchemeKind::Gsph;
+        if ia == TauWeights::Kernel && !muscl && !balsara {
+            self.moments.clear();
             self.balsara.iter_mut().for_each(|b| *b = 1.0);
             return;
         }
-        let (x, v, m, h, rho, list, domain, kernel) = (
+        let (x, m, h, rho, p, v, list, domain, kernel) = (
             &self.x,
-            &self.vp,
             &self.m,
             &self.h,
             &self.rho,
+            &self.p,
+            &self.vp,
             &self.list,
             &self.domain,
             &self.kernel,
         );
-        let c_of = |u: f64| (self.gamma * (self.gamma - 1.0) * u).sqrt();
-        let up = &self.up;
+        let kappa_max = self.cfg.kappa_max;
+        let out = &mut self.moments;
         self.pool.install(|| {
-            self.balsara
-                .par_iter_mut()
+            (0..x.len())
+                .into_par_iter()
                 .with_min_len(128)
-                .enumerate()
-                .for_each(|(i, b)| {
-                    let (mut div, mut curl) = (0.0, Vector::<3>::zeros());
-                    for &j in list.of(i) {
-                        let j = j as usize;
-                        let dx = domain.separation(&x[i], &x[j]);
-                        let r = dx.norm();
-                        if r >= h[i] || r == 0.0 {
-                            continue;
-                        }
-                        let g = dx * (kernel.dw_dr::<D>(r, h[i]) / r);
-                        let vij = v[i] - v[j];
-                        div -= m[j] * vij.dot(&g);
-                        curl -= cross3(&vij, &g) * m[j];
-                    }
-                    *b = viscosity::balsara(div / rho[i], curl.norm() / rho[i], c_of(up[i]), h[i]);
-                });
+                .map_init(Vec::new, |buf: &mut Vec<Near<D>>, i| {
+                    gather(i, x, list, domain, buf);
+                    moments(kernel, ia, kappa_max, i, buf, h[i], m, rho, p, v)
+                })
+                .collect_into_vec(out);
         });
+        if ia != TauWeights::Kernel {
+            let bad = self.moments.iter().filter(|m| !m.ok).count() as u64;
+            self.counters.ia_fallback_particles += bad;
+            self.counters.ia_fallback_steps += (bad > 0) as u64;
+        }
+        if balsara {
+            for i in 0..self.x.len() {
+                let g = &self.moments[i].grad_v;
+                let curl = match D {
+                    2 => (g[(1, 0)] - g[(0, 1)]).abs(),
+                    _ => Vector::<3>::new(
+                        g[(2, 1)] - g[(1, 2)],
+                        g[(0, 2)] - g[(2, 0)],
+                        g[(1, 0)] - g[(0, 1)],
+                    )
+                    .norm(),
+                };
+                self.balsara[i] = viscosity::balsara(g.trace(), curl, self.c[i], self.h[i]);
+            }
+        } else {
+            self.balsara.iter_mut().for_each(|b| *b = 1.0);
+        }
     }
 
     /// Redo the whole evaluation (neighbours, h, density, forces) at the current state.
@@ -557,35 +622,69 @@ impl<const D: usize> Simulation<D> {
             x: &self.x,
             v: &self.vp,
             m: &self.m,
+            u: &self.up,
             h: &self.h,
             rho: &self.rho,
             p: &self.p,
             c: &self.c,
             f: &self.f,
+            disph_gamma: &self.disph_gamma,
             balsara: &self.balsara,
+            moments: &self.moments,
             list: &self.list,
             domain: &self.domain,
+            gamma: self.gamma,
+            dt: self.dt_last,
         };
         let visc = Viscosity {
             alpha: self.cfg.alpha,
             beta: self.cfg.beta,
         };
-        let out = &mut self.force;
-        // one match per pass; the loop below is monomorphised per combination
-        match (self.cfg.scheme, self.cfg.gradient) {
-            (SchemeKind::Ssph, GradientKind::Std) => {
-                let grad = KernelGradient(self.kernel);
-                self.pool.install(|| {
-                    (0..inp.x.len())
-                        .into_par_iter()
-                        .with_min_len(128)
-                        .map(|i| ssph::force(&inp, &grad, &visc, i))
-                        .collect_into_vec(out);
-                });
-            }
-            _ => unreachable!("rejected in Simulation::new"),
+        let beta = self.cfg.beta;
+        let (pool, out, kernel) = (&self.pool, &mut self.force, self.kernel);
+        // one match per pass; each arm runs a loop monomorphised for its combination
+        let ia = self.cfg.gradient != GradientKind::Std;
+        macro_rules! with_gradient {
+            ($scheme:expr) => {
+                if ia {
+                    let grad = IaGradient {
+                        kernel,
+                        moments: inp.moments,
+                    };
+                    gather_forces(pool, &inp, &$scheme, &grad, out)
+                } else {
+                    gather_forces(pool, &inp, &$scheme, &KernelGradient(kernel), out)
+                }
+            };
         }
-        self.counters.pairs += self.force.iter().map(|f| f.pairs as u64).sum::<u64>();
+        match (self.cfg.scheme, self.cfg.effective_limiter()) {
+            (SchemeKind::Ssph, _) => with_gradient!(Ssph { visc }),
+            (SchemeKind::Disph, _) => with_gradient!(Disph { visc }),
+            (SchemeKind::Gsph, Some(LimiterKind::None)) => with_gradient!(Gsph {
+                limiter: FirstOrder,
+                beta
+            }),
+            (SchemeKind::Gsph, Some(LimiterKind::Minmod)) => with_gradient!(Gsph {
+                limiter: Minmod,
+                beta
+            }),
+            (SchemeKind::Gsph, Some(LimiterKind::VanAlbada)) => with_gradient!(Gsph {
+                limiter: VanAlbada,
+                beta
+            }),
+            (SchemeKind::Gsph, Some(LimiterKind::VanLeer) | None) => with_gradient!(Gsph {
+                limiter: VanLeer,
+                beta
+            }),
+            (SchemeKind::Gsph, Some(LimiterKind::Superbee)) => with_gradient!(Gsph {
+                limiter: Superbee,
+                beta
+            }),
+        }
+        for f in &self.force {
+            self.counters.pairs += f.pairs as u64;
+            self.counters.first_order_pairs += f.first_order_pairs as u64;
+        }
     }
 
     /// Current fields in the particles' original order.
@@ -636,4 +735,67 @@ pub(crate) fn cross3<const D: usize>(a: &Vector<D>, b: &Vector<D>) -> Vector<3> 
         e(a, 2) * e(b, 0) - e(a, 0) * e(b, 2),
         e(a, 0) * e(b, 1) - e(a, 1) * e(b, 0),
     )
+}
+
+/// Result of one particle's density pass.
+#[derive(Clone, Copy, Debug)]
+struct DensityOut {
+    d: Density,
+    /// Mass density.
+    rho: f64,
+    /// Grad-h factor of the mass-density constraint.
+    f: f64,
+    /// DISPH energy density sum_j U_j W_ij(h_i).
+    q: f64,
+    /// DISPH grad-h numerator (physics.md §3.2 variant a).
+    disph_gamma: f64,
+}
+
+/// DISPH sums at the h solved from the number density: rho, q = sum U W, and
+/// Gamma_i = [(h/(d n)) dq/dh] / [1 + (h/(d n)) dn/dh].
+fn disph_sums<K: Kernel, const D: usize>(
+    kernel: &K,
+    near: &[Near<D>],
+    d: Density,
+    i: usize,
+    m: &[f64],
+    u: &[f64],
+) -> DensityOut {
+    let h = d.h;
+    let (w0, _, dh0) = kernel.all::<D>(0.0, h);
+    let ui = m[i] * u[i];
+    let (mut rho, mut q, mut dq) = (m[i] * w0, ui * w0, ui * dh0);
+    for n in near.iter().filter(|n| n.r < h) {
+        let j = n.j as usize;
+        let (w, _, dh) = kernel.all::<D>(n.r, h);
+        let uj = m[j] * u[j];
+        rho += m[j] * w;
+        q += uj * w;
+        dq += uj * dh;
+    }
+    let k = h / (D as f64 * d.rho); // d.rho is the number density here
+    DensityOut {
+        d,
+        rho,
+        f: 1.0,
+        q,
+        disph_gamma: k * dq / (1.0 + k * d.drho_dh),
+    }
+}
+
+/// Run one scheme's gather over every particle on the pool (output in particle order).
+fn gather_forces<S: Scheme<D>, G: PairGradient<D>, const D: usize>(
+    pool: &rayon::ThreadPool,
+    inp: &PairInput<'_, D>,
+    scheme: &S,
+    grad: &G,
+    out: &mut Vec<Force<D>>,
+) {
+    pool.install(|| {
+        (0..inp.x.len())
+            .into_par_iter()
+            .with_min_len(128)
+            .map(|i| scheme.force(inp, grad, i))
+            .collect_into_vec(out);
+    });
 }

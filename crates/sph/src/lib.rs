@@ -10,6 +10,7 @@ pub mod domain;
 pub mod gradient;
 pub mod integrate;
 pub mod kernel;
+pub mod limiter;
 #[path = "neighbours_stub.rs"]
 pub mod neighbours;
 pub mod particles;

@@ -1,6 +1,8 @@
 //! Per force evaluation, the pairwise schemes conserve momentum and total energy to round-off.
 
-use sph::{Domain, Particles, Simulation, SolverConfig, Vector};
+use sph::{
+    Domain, GradientKind, LimiterKind, Particles, SchemeKind, Simulation, SolverConfig, Vector,
+};
 
 /// Deterministic uniform numbers in [0, 1).
 struct Lcg(u64);
@@ -37,8 +39,51 @@ fn random_set<const D: usize>(n: usize, seed: u64) -> (Particles<D>, Domain<D>) 
     )
 }
 
+/// Random set with the lower half of the box (in x) four times denser than the upper half.
+fn two_density_set<const D: usize>(n: usize, seed: u64) -> (Particles<D>, Domain<D>) {
+    let (mut p, domain) = random_set::<D>(n, seed);
+    for x in p.x.iter_mut() {
+        // map x0 in [0, 1) so that 80% of the particles land in [0, 0.5)
+        x[0] = if x[0] < 0.8 {
+            x[0] / 1.6
+        } else {
+            0.5 + (x[0] - 0.8) * 2.5
+        };
+    }
+    (p, domain)
+}
+
+/// Every scheme x gradient (x limiter for GSPH, with first order).
+fn all_configs() -> Vec<SolverConfig> {
+    let mut out = Vec::new();
+    for &scheme in SchemeKind::ALL {
+        for &gradient in GradientKind::ALL {
+            let limiters: Vec<Option<LimiterKind>> = if scheme == SchemeKind::Gsph {
+                LimiterKind::ALL.iter().map(|&l| Some(l)).collect()
+            } else {
+                vec![None]
+            };
+            for limiter in limiters {
+                out.push(SolverConfig {
+                    scheme,
+                    gradient,
+                    limiter,
+                    ..Default::default()
+                });
+            }
+        }
+    }
+    out
+}
+
 fn check<const D: usize>(n: usize, cfg: &SolverConfig) {
-    let (p, domain) = random_set::<D>(n, 17 + D as u64);
+    check_set::<D>(random_set::<D>(n, 17 + D as u64), cfg);
+    check_set::<D>(two_density_set::<D>(n, 29 + D as u64), cfg);
+}
+
+fn check_set<const D: usize>(set: (Particles<D>, Domain<D>), cfg: &SolverConfig) {
+    let (p, domain) = set;
+    let n = p.len();
     let (v, m) = (p.v.clone(), p.m.clone());
     let sim = Simulation::new(p, domain, 5.0 / 3.0, cfg).expect("valid set-up");
     let (a, dudt) = sim.rates();
@@ -56,22 +101,58 @@ fn check<const D: usize>(n: usize, cfg: &SolverConfig) {
         mom_scale > 0.0 && de_scale > 0.0,
         "forces vanish: test would be empty"
     );
+    let what = format!("D={D} {} {} {:?}", cfg.scheme, cfg.gradient, cfg.limiter);
     assert!(
         mom.norm() < 1e-13 * mom_scale,
-        "D={D}: momentum {mom:?} vs {mom_scale}"
+        "{what}: momentum {mom:?} vs {mom_scale}"
     );
     assert!(
         de.abs() < 1e-13 * de_scale,
-        "D={D}: energy {de} vs {de_scale}"
+        "{what}: energy {de} vs {de_scale}"
     );
 }
 
 #[test]
-fn ssph_conserves_momentum_and_energy() {
-    let cfg = SolverConfig::default();
-    check::<1>(200, &cfg);
-    check::<2>(600, &cfg);
-    check::<3>(1500, &cfg);
+fn every_scheme_and_gradient_conserves_momentum_and_energy() {
+    for cfg in all_configs() {
+        check::<1>(200, &cfg);
+        check::<2>(600, &cfg);
+        check::<3>(3000, &cfg);
+    }
+}
+
+/// IA pair forces are not central, so angular momentum is only approximately conserved:
+/// measure it (printed with --nocapture) and check that the standard gradient keeps it exact.
+#[test]
+fn angular_momentum_torque_measured() {
+    for &gradient in GradientKind::ALL {
+        for scheme in [SchemeKind::Ssph, SchemeKind::Gsph] {
+            let cfg = SolverConfig {
+                scheme,
+                gradient,
+                ..Default::default()
+            };
+            let (p, _) = two_density_set::<2>(600, 3);
+            // open box: minimum image would break the r x F pairing across the seam
+            let domain = Domain::new(Vector::<2>::zeros(), Vector::<2>::repeat(1.0), [false; 2]);
+            let (x, m) = (p.x.clone(), p.m.clone());
+            let sim = Simulation::new(p, domain, 5.0 / 3.0, &cfg).unwrap();
+            let (a, _) = sim.rates();
+            let (mut torque, mut scale) = (0.0, 0.0);
+            for i in 0..x.len() {
+                let t = m[i] * (x[i][0] * a[i][1] - x[i][1] * a[i][0]);
+                torque += t;
+                scale += t.abs();
+            }
+            println!(
+                "{scheme} {gradient}: net torque / sum |torque| = {:.3e}",
+                torque / scale
+            );
+            if gradient == GradientKind::Std {
+                assert!(torque.abs() < 1e-12 * scale, "{scheme} std must conserve L");
+            }
+        }
+    }
 }
 
 #[test]

@@ -1,12 +1,15 @@
 //! Hydrodynamics formulations behind one interface: each computes, for one particle, its
 //! acceleration, du/dt and signal velocity from the fields of the current force evaluation.
 
+pub mod disph;
+pub mod gsph;
 pub mod ssph;
 pub mod viscosity;
 
 pub use viscosity::Viscosity;
 
 use crate::domain::{Domain, Vector};
+use crate::gradient::{Moments, PairGradient};
 use crate::neighbours::NeighbourList;
 
 /// Read-only fields of one force evaluation (predicted velocities and energies).
@@ -14,15 +17,26 @@ pub struct PairInput<'a, const D: usize> {
     pub x: &'a [Vector<D>],
     pub v: &'a [Vector<D>],
     pub m: &'a [f64],
+    /// Predicted specific internal energy.
+    pub u: &'a [f64],
     pub h: &'a [f64],
+    /// Mass density.
     pub rho: &'a [f64],
+    /// The scheme's pressure.
     pub p: &'a [f64],
     pub c: &'a [f64],
-    /// Grad-h factors f_i.
+    /// Grad-h factor multiplying each particle's own-h terms (1 where unused).
     pub f: &'a [f64],
+    /// DISPH grad-h numerator Gamma_i (physics.md §3.2); 0 where unused.
+    pub disph_gamma: &'a [f64],
     pub balsara: &'a [f64],
+    /// Per-particle gradients (GSPH reconstruction); empty when not computed.
+    pub moments: &'a [Moments<D>],
     pub list: &'a NeighbourList,
     pub domain: &'a Domain<D>,
+    pub gamma: f64,
+    /// Step the MUSCL half-step shift uses.
+    pub dt: f64,
 }
 
 /// Per-particle output of a force pass.
@@ -34,6 +48,8 @@ pub struct Force<const D: usize> {
     pub vsig: f64,
     /// Pair interactions evaluated (r < max(h_i, h_j)).
     pub pairs: u32,
+    /// GSPH pairs whose reconstruction left rho or p non-positive (done first order).
+    pub first_order_pairs: u32,
 }
 
 impl<const D: usize> Force<D> {
@@ -43,6 +59,31 @@ impl<const D: usize> Force<D> {
             dudt: 0.0,
             vsig: 2.0 * c,
             pairs: 0,
+            first_order_pairs: 0,
+        }
+    }
+}
+
+/// One hydrodynamics formulation: the gather over i's neighbours.
+pub trait Scheme<const D: usize>: Sync {
+    fn force<G: PairGradient<D>>(&self, inp: &PairInput<'_, D>, grad: &G, i: usize) -> Force<D>;
+}
+
+/// Visit i's interacting neighbours (r < max(h_i, h_j)) in list order with
+/// (j, dx = r_i - r_j, r).
+#[inline(always)]
+pub(crate) fn for_pairs<const D: usize>(
+    inp: &PairInput<'_, D>,
+    i: usize,
+    mut f: impl FnMut(usize, Vector<D>, f64),
+) {
+    let (xi, hi) = (inp.x[i], inp.h[i]);
+    for &j in inp.list.of(i) {
+        let j = j as usize;
+        let dx = inp.domain.separation(&xi, &inp.x[j]);
+        let r = dx.norm();
+        if r < hi.max(inp.h[j]) {
+            f(j, dx, r);
         }
     }
 }

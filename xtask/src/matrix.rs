@@ -1,0 +1,976 @@
+//! `cargo xtask matrix`: every scheme x gradient x limiter combination over a set of problems at
+//! a preset resolution, one run directory per case, resumable.
+//!
+//! A case lives in `OUT/<id>/` with `id = <problem>-<scheme>-<gradient>[-<limiter>]-n<N>`. It is
+//! finished when `OUT/<id>/run.json` parses and describes the same case; finished cases are
+//! skipped unless `--force`. A case whose run could not even start (bad input, a combination the
+//! solver does not implement, an I/O error, a panic) is an *error*: the message goes to
+//! `OUT/<id>/error.txt` and the case is retried on the next invocation. A numerical failure is a
+//! result (status "failed" in run.json), not an error.
+//!
+//! After the runs, `OUT/results.csv` and `OUT/results.json` describe every case of the selection
+//! (all shards) that has a run.json or an error.txt on disk, including earlier invocations' runs.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use std::collections::BTreeSet;
+use std::fmt;
+use std::fs;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use sph::{GradientKind, LimiterKind, SchemeKind};
+
+use crate::record::{RunRecord, RunSpec, read_record, write_atomic, write_json};
+use crate::run::{RunOptions, execute};
+
+/// Resolution preset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Preset {
+    /// Small runs for a quick look (n = 400 for the 1D shock tubes).
+    Quick,
+    /// Paper resolution (n = 3200 for the 1D shock tubes).
+    Paper,
+}
+
+impl fmt::Display for Preset {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Preset::Quick => "quick",
+            Preset::Paper => "paper",
+        })
+    }
+}
+
+/// Resolution parameter `n` per problem: (problem, quick, paper). Add a row per new problem.
+const RESOLUTIONS: &[(&str, usize, usize)] = &[("sod", 400, 3200), ("123", 400, 3200)];
+
+fn preset_n(problem: &str, preset: Preset) -> Result<usize> {
+    let Some(&(_, quick, paper)) = RESOLUTIONS.iter().find(|r| r.0 == problem) else {
+        bail!(
+            "no {preset} resolution for problem '{problem}' (known: {}); pass --n",
+            RESOLUTIONS
+                .iter()
+                .map(|r| r.0)
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    };
+    Ok(match preset {
+        Preset::Quick => quick,
+        Preset::Paper => paper,
+    })
+}
+
+/// Shard `index` (1-based) of `count`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub index: u64,
+    pub count: u64,
+}
+
+fn parse_shard(s: &str) -> std::result::Result<Shard, String> {
+    let bad = || format!("--shard wants K/N with 1 <= K <= N, got '{s}'");
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let index: u64 = k.trim().parse().map_err(|_| bad())?;
+    let count: u64 = n.trim().parse().map_err(|_| bad())?;
+    if count == 0 || index == 0 || index > count {
+        return Err(bad());
+    }
+    Ok(Shard { index, count })
+}
+
+impl Shard {
+    /// Whether the case `id` belongs to this shard (stable across runs and machines).
+    pub fn contains(&self, id: &str) -> bool {
+        fnv1a(id) % self.count == self.index - 1
+    }
+}
+
+/// 64-bit FNV-1a of the bytes of `s`.
+pub fn fnv1a(s: &str) -> u64 {
+    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// Run the scheme x gradient x limiter matrix over problems.
+///
+/// Cases run in order and finished ones are skipped, so an interrupted matrix continues where it
+/// stopped. Exit status: 0 when every case ran (finished or failed numerically), 1 when any case
+/// could not run (recorded in OUT/<id>/error.txt and retried next time), 2 for bad arguments.
+#[derive(Args, Debug, Clone)]
+#[command(after_help = "\
+Each case runs in OUT/<problem>-<scheme>-<gradient>[-<limiter>]-n<N>/ and is skipped when its
+run.json exists and matches. A case that cannot run (for example a combination the solver does
+not implement) is recorded in its error.txt and retried next time. Results of the whole selection
+go to OUT/results.csv and OUT/results.json.
+
+Exit status: 0 when every case ran (ok or failed numerically), 1 when any case errored, 2 for bad
+arguments.")]
+pub struct MatrixArgs {
+    /// Resolution preset: quick (n = 400 for 1D problems) or paper (n = 3200 for 1D problems).
+    #[arg(long, value_enum, default_value_t = Preset::Quick)]
+    pub preset: Preset,
+    /// Comma-separated problems.
+    #[arg(long, value_delimiter = ',', default_value = "sod,123")]
+    pub problems: Vec<String>,
+    /// Resolution for every problem, instead of the preset's.
+    #[arg(long)]
+    pub n: Option<usize>,
+    /// Only these schemes (comma-separated: ssph, disph, gsph).
+    #[arg(long, value_delimiter = ',')]
+    pub schemes: Option<Vec<String>>,
+    /// Only these gradients (comma-separated: std, j-ia, i-ia).
+    #[arg(long, value_delimiter = ',')]
+    pub gradients: Option<Vec<String>>,
+    /// Only these GSPH limiters (comma-separated: minmod, van-albada, van-leer, superbee, none).
+    /// Applies to gsph cases only; "none" implies --first-order.
+    #[arg(long, value_delimiter = ',')]
+    pub limiters: Option<Vec<String>>,
+    /// Also run first-order GSPH (limiter none) with every gradient.
+    #[arg(long)]
+    pub first_order: bool,
+    /// Run only shard K of N (1-based), chosen by a stable hash (FNV-1a) of the case id.
+    #[arg(long, value_parser = parse_shard, value_name = "K/N")]
+    pub shard: Option<Shard>,
+    /// Cases run in parallel; with more than one, each run uses --threads (default 1) and no
+    /// progress bar is drawn.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Threads per run (0 = all cores). Default: 0 with --jobs 1, else 1.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output directory (default: runs/matrix-<preset>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Re-run finished cases too.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The second-order limiters of the matrix, in order of decreasing dissipation.
+const MATRIX_LIMITERS: [LimiterKind; 4] = [
+    LimiterKind::Minmod,
+    LimiterKind::VanAlbada,
+    LimiterKind::VanLeer,
+    LimiterKind::Superbee,
+];
+
+/// Every combination of the matrix: ssph and disph with each gradient, and gsph with each gradient
+/// and each second-order limiter (18 in all).
+pub fn combinations() -> Vec<(SchemeKind, GradientKind, Option<LimiterKind>)> {
+    let mut out = Vec::new();
+    for &scheme in SchemeKind::ALL {
+        for &gradient in GradientKind::ALL {
+            if scheme == SchemeKind::Gsph {
+                out.extend(MATRIX_LIMITERS.iter().map(|&l| (scheme, gradient, Some(l))));
+            } else {
+                out.push((scheme, gradient, None));
+            }
+        }
+    }
+    out
+}
+
+/// The extra cases of `--first-order`: gsph with limiter none, with each gradient (the gradient
+/// also enters the first-order pair terms).
+pub fn first_order_combinations() -> Vec<(SchemeKind, GradientKind, Option<LimiterKind>)> {
+    GradientKind::ALL
+        .iter()
+        .map(|&g| (SchemeKind::Gsph, g, Some(LimiterKind::None)))
+        .collect()
+}
+
+/// One run of the matrix.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Case {
+    pub problem: String,
+    pub scheme: SchemeKind,
+    pub gradient: GradientKind,
+    /// gsph only.
+    pub limiter: Option<LimiterKind>,
+    pub n: usize,
+}
+
+impl Case {
+    /// `<problem>-<scheme>-<gradient>[-<limiter>]-n<N>`.
+    pub fn id(&self) -> String {
+        let mut id = format!("{}-{}-{}", self.problem, self.scheme, self.gradient);
+        if let Some(l) = self.limiter {
+            id.push('-');
+            id.push_str(l.name());
+        }
+        id + &format!("-n{}", self.n)
+    }
+
+    /// Whether a stored record describes this case.
+    fn matches(&self, spec: &RunSpec) -> bool {
+        spec.problem == self.problem
+            && spec.scheme == self.scheme.name()
+            && spec.gradient == self.gradient.name()
+            && spec.limiter.as_deref() == self.limiter.map(|l| l.name())
+            && spec.n == self.n
+    }
+
+    fn options(&self, threads: usize, progress: bool) -> RunOptions {
+        RunOptions {
+            problem: self.problem.clone(),
+            scheme: self.scheme,
+            gradient: self.gradient,
+            limiter: self.limiter,
+            n: self.n,
+            t_end: None,
+            threads,
+            progress,
+        }
+    }
+}
+
+/// What is on disk for a case.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    /// run.json: status "ok" or "failed".
+    Done(Box<RunRecord>),
+    /// error.txt: the run could not be carried out.
+    Error(String),
+}
+
+/// A case with its outcome: one row of the results.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    pub case: Case,
+    pub outcome: Outcome,
+}
+
+impl Row {
+    pub fn status(&self) -> &str {
+        match &self.outcome {
+            Outcome::Done(r) => &r.status,
+            Outcome::Error(_) => "error",
+        }
+    }
+
+    fn metric(&self, name: &str) -> Option<f64> {
+        match &self.outcome {
+            Outcome::Done(r) => r.metrics.get(name).copied(),
+            Outcome::Error(_) => None,
+        }
+    }
+}
+
+const RUN_JSON: &str = "run.json";
+const ERROR_TXT: &str = "error.txt";
+
+/// A finished record of this case, if `dir` holds one.
+fn finished(dir: &Path, case: &Case) -> Option<RunRecord> {
+    let path = dir.join(RUN_JSON);
+    if !path.is_file() {
+        return None;
+    }
+    read_record(&path).ok().filter(|r| case.matches(&r.spec))
+}
+
+/// The outcome stored in `dir`, if any (a valid run.json wins over error.txt).
+fn load(dir: &Path, case: &Case) -> Option<Outcome> {
+    if let Some(r) = finished(dir, case) {
+        return Some(Outcome::Done(Box::new(r)));
+    }
+    fs::read_to_string(dir.join(ERROR_TXT))
+        .ok()
+        .map(|s| Outcome::Error(s.trim().to_string()))
+}
+
+/// The cases selected by the arguments, ignoring `--shard`.
+fn select(args: &MatrixArgs) -> Result<Vec<Case>> {
+    fn parse_list<T: std::str::FromStr>(list: &Option<Vec<String>>) -> Result<Option<Vec<T>>>
+    where
+        T::Err: std::error::Error + Send + Sync + 'static,
+    {
+        list.as_ref()
+            .map(|v| {
+                v.iter()
+                    .map(|s| s.trim())
+                    .filter(|s| !s.is_empty())
+                    .map(|s| s.parse::<T>().map_err(anyhow::Error::from))
+                    .collect()
+            })
+            .transpose()
+    }
+    let schemes: Option<Vec<SchemeKind>> = parse_list(&args.schemes)?;
+    let gradients: Option<Vec<GradientKind>> = parse_list(&args.gradients)?;
+    let limiters: Option<Vec<LimiterKind>> = parse_list(&args.limiters)?;
+    if args.n == Some(0) {
+        bail!("--n must be a positive integer");
+    }
+    let mut combos = combinations();
+    let first_order = args.first_order
+        || limiters
+            .as_ref()
+            .is_some_and(|l| l.contains(&LimiterKind::None));
+    if first_order {
+        combos.extend(first_order_combinations());
+    }
+    combos.retain(|&(s, g, l)| {
+        schemes.as_ref().is_none_or(|v| v.contains(&s))
+            && gradients.as_ref().is_none_or(|v| v.contains(&g))
+            && match (l, &limiters) {
+                (Some(l), Some(v)) => v.contains(&l),
+                _ => true,
+            }
+    });
+    let mut seen = BTreeSet::new();
+    let mut cases = Vec::new();
+    for name in args
+        .problems
+        .iter()
+        .map(|p| p.trim())
+        .filter(|p| !p.is_empty())
+    {
+        if !seen.insert(name.to_string()) {
+            continue;
+        }
+        problems::lookup(name)?;
+        let n = match args.n {
+            Some(n) => n,
+            None => preset_n(name, args.preset)?,
+        };
+        cases.extend(combos.iter().map(|&(scheme, gradient, limiter)| Case {
+            problem: name.to_string(),
+            scheme,
+            gradient,
+            limiter,
+            n,
+        }));
+    }
+    if cases.is_empty() {
+        bail!("no cases selected (check --problems, --schemes, --gradients and --limiters)");
+    }
+    Ok(cases)
+}
+
+/// Run one case into `dir`, never panicking out; returns the progress text.
+fn run_case(case: &Case, dir: &Path, threads: usize, progress: bool) -> Result<String> {
+    let error_path = dir.join(ERROR_TXT);
+    if error_path.exists() {
+        fs::remove_file(&error_path)
+            .with_context(|| format!("cannot remove {}", error_path.display()))?;
+    }
+    let opts = case.options(threads, progress);
+    let clock = Instant::now();
+    let result =
+        catch_unwind(AssertUnwindSafe(|| execute(&opts, Some(dir)))).unwrap_or_else(|payload| {
+            let msg = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic payload".into());
+            Err(anyhow::anyhow!("panic: {msg}"))
+        });
+    let seconds = clock.elapsed().as_secs_f64();
+    Ok(match result {
+        Ok(rec) => match &rec.failure {
+            None => format!("{} {seconds:.2} s", rec.status),
+            Some(f) => format!(
+                "{} at t = {:.4} (step {}): {} {seconds:.2} s",
+                rec.status, f.t, f.step, f.reason
+            ),
+        },
+        Err(e) => {
+            let msg = format!("{e:#}");
+            // The directory now records the error only, so the case is retried next time.
+            let stale = dir.join(RUN_JSON);
+            if stale.exists() {
+                fs::remove_file(&stale)
+                    .with_context(|| format!("cannot remove {}", stale.display()))?;
+            }
+            write_atomic(&error_path, format!("{msg}\n").as_bytes())?;
+            format!("error: {msg}")
+        }
+    })
+}
+
+pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
+    if args.jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    let all = select(&args)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/matrix-{}", args.preset)));
+    fs::create_dir_all(&out)
+        .with_context(|| format!("cannot create output directory {}", out.display()))?;
+    let mine: Vec<&Case> = all
+        .iter()
+        .filter(|c| args.shard.is_none_or(|s| s.contains(&c.id())))
+        .collect();
+    let total = mine.len();
+    let threads = args.threads.unwrap_or(if args.jobs == 1 { 0 } else { 1 });
+    let progress = args.jobs == 1;
+    eprintln!(
+        "matrix: {total} case(s){} in {}",
+        match args.shard {
+            Some(s) => format!(" (shard {}/{} of {})", s.index, s.count, all.len()),
+            None => String::new(),
+        },
+        out.display()
+    );
+
+    // Skip finished cases up front; the rest go to the workers in order.
+    let done = AtomicUsize::new(0);
+    let report = |id: &str, text: &str| {
+        let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+        eprintln!("[{k}/{total}] {id}: {text}");
+    };
+    let mut todo = Vec::new();
+    let mut skipped = 0usize;
+    for &case in &mine {
+        let id = case.id();
+        if !args.force && finished(&out.join(&id), case).is_some() {
+            report(&id, "skipped (done)");
+            skipped += 1;
+        } else {
+            todo.push(case);
+        }
+    }
+    let next = AtomicUsize::new(0);
+    let io_errors: Mutex<Vec<anyhow::Error>> = Mutex::new(Vec::new());
+    let worker = || {
+        loop {
+            let k = next.fetch_add(1, Ordering::Relaxed);
+            let Some(&case) = todo.get(k) else { break };
+            let id = case.id();
+            match run_case(case, &out.join(&id), threads, progress) {
+                Ok(text) => report(&id, &text),
+                Err(e) => {
+                    report(&id, &format!("cannot record the outcome: {e:#}"));
+                    io_errors.lock().unwrap().push(e);
+                }
+            }
+        }
+    };
+    let jobs = args.jobs.min(todo.len()).max(1);
+    if jobs == 1 {
+        worker();
+    } else {
+        std::thread::scope(|s| {
+            for _ in 0..jobs {
+                s.spawn(worker);
+            }
+        });
+    }
+    if let Some(e) = io_errors.into_inner().unwrap().into_iter().next() {
+        return Err(e.context("the matrix could not record a case"));
+    }
+
+    // Results over the whole selection (every shard), from disk.
+    let rows: Vec<Row> = all
+        .iter()
+        .filter_map(|c| {
+            load(&out.join(c.id()), c).map(|outcome| Row {
+                case: c.clone(),
+                outcome,
+            })
+        })
+        .collect();
+    write_atomic(&out.join("results.csv"), &results_csv(&rows)?)?;
+    write_json(&out.join("results.json"), &results_json(&rows)?)?;
+
+    // This invocation's cases.
+    let mine_rows: Vec<&Row> = rows
+        .iter()
+        .filter(|r| mine.iter().any(|c| **c == r.case))
+        .collect();
+    print_table(&mine_rows);
+    let ran: Vec<&Row> = mine_rows
+        .iter()
+        .copied()
+        .filter(|r| todo.iter().any(|c| **c == r.case))
+        .collect();
+    let count = |s: &str| ran.iter().filter(|r| r.status() == s).count();
+    let errors = count("error");
+    println!(
+        "{} ok, {} failed, {} errors, {} skipped",
+        count("ok"),
+        count("failed"),
+        errors,
+        skipped
+    );
+    println!(
+        "wrote {} and {}",
+        out.join("results.csv").display(),
+        out.join("results.json").display()
+    );
+    Ok(if errors > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// The fixed leading columns of results.csv; metric columns follow, sorted by name.
+pub const FIXED_COLUMNS: [&str; 14] = [
+    "id",
+    "problem",
+    "scheme",
+    "gradient",
+    "limiter",
+    "n",
+    "particles",
+    "status",
+    "failure_t",
+    "failure_step",
+    "failure_reason",
+    "steps",
+    "wall_seconds",
+    "particle_updates_per_second_per_core",
+];
+
+/// Header and cells of results.csv: fixed columns, then one column per metric present in any
+/// row (sorted); a cell is empty where a row has no such value.
+pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
+    let metrics: BTreeSet<&str> = rows
+        .iter()
+        .filter_map(|r| match &r.outcome {
+            Outcome::Done(rec) => Some(rec.metrics.keys().map(String::as_str)),
+            Outcome::Error(_) => None,
+        })
+        .flatten()
+        .collect();
+    let mut header: Vec<String> = FIXED_COLUMNS.iter().map(|s| s.to_string()).collect();
+    header.extend(metrics.iter().map(|s| s.to_string()));
+    let cells = rows
+        .iter()
+        .map(|r| {
+            let c = &r.case;
+            let mut row = vec![
+                c.id(),
+                c.problem.clone(),
+                c.scheme.to_string(),
+                c.gradient.to_string(),
+                c.limiter.map(|l| l.to_string()).unwrap_or_default(),
+                c.n.to_string(),
+            ];
+            match &r.outcome {
+                Outcome::Done(rec) => {
+                    let f = rec.failure.as_ref();
+                    row.extend([
+                        rec.particles.to_string(),
+                        rec.status.clone(),
+                        f.map(|f| f.t.to_string()).unwrap_or_default(),
+                        f.map(|f| f.step.to_string()).unwrap_or_default(),
+                        f.map(|f| f.reason.clone()).unwrap_or_default(),
+                        rec.steps.to_string(),
+                        rec.wall_seconds.to_string(),
+                        rec.particle_updates_per_second_per_core.to_string(),
+                    ]);
+                }
+                Outcome::Error(msg) => {
+                    row.extend(["", "error", "", "", msg, "", "", ""].map(String::from));
+                }
+            }
+            row.extend(
+                metrics
+                    .iter()
+                    .map(|m| r.metric(m).map(|v| v.to_string()).unwrap_or_default()),
+            );
+            row
+        })
+        .collect();
+    (header, cells)
+}
+
+fn results_csv(rows: &[Row]) -> Result<Vec<u8>> {
+    let (header, cells) = results_table(rows);
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(&header)?;
+    for row in &cells {
+        w.write_record(row)?;
+    }
+    w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))
+}
+
+/// results.json: one object per row. A run is its run record plus "id"; an error is
+/// `{"id", "status": "error", "spec": {problem, scheme, gradient, limiter, n}, "error"}`.
+fn results_json(rows: &[Row]) -> Result<serde_json::Value> {
+    let entries = rows
+        .iter()
+        .map(|r| {
+            let id = r.case.id();
+            Ok(match &r.outcome {
+                Outcome::Done(rec) => {
+                    let mut v = serde_json::to_value(rec.as_ref())?;
+                    if let Some(obj) = v.as_object_mut() {
+                        obj.insert("id".into(), id.into());
+                    }
+                    v
+                }
+                Outcome::Error(msg) => serde_json::json!({
+                    "id": id,
+                    "status": "error",
+                    "spec": {
+                        "problem": r.case.problem,
+                        "scheme": r.case.scheme.name(),
+                        "gradient": r.case.gradient.name(),
+                        "limiter": r.case.limiter.map(|l| l.name()),
+                        "n": r.case.n,
+                    },
+                    "error": msg,
+                }),
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(serde_json::Value::Array(entries))
+}
+
+fn print_table(rows: &[&Row]) {
+    let with_centre = rows.iter().any(|r| r.metric("u_centre").is_some());
+    let w = rows
+        .iter()
+        .map(|r| r.case.id().len())
+        .max()
+        .unwrap_or(2)
+        .max(2);
+    let num = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.4e}"));
+    let mut head = format!(
+        "{:<w$} {:<7} {:>11} {:>11}",
+        "id", "status", "l1_rho", "l1_u"
+    );
+    if with_centre {
+        head += &format!(" {:>11}", "u_centre");
+    }
+    head += &format!(" {:>7} {:>9}", "steps", "seconds");
+    println!("{head}");
+    for r in rows {
+        let mut line = format!(
+            "{:<w$} {:<7} {:>11} {:>11}",
+            r.case.id(),
+            r.status(),
+            num(r.metric("l1_rho")),
+            num(r.metric("l1_u"))
+        );
+        if with_centre {
+            line += &format!(" {:>11}", num(r.metric("u_centre")));
+        }
+        match &r.outcome {
+            Outcome::Done(rec) => {
+                line += &format!(" {:>7} {:>9.2}", rec.steps, rec.wall_seconds);
+            }
+            Outcome::Error(msg) => {
+                line += &format!(" {:>7} {:>9}  {msg}", "-", "-");
+            }
+        }
+        println!("{line}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::FailureRecord;
+    use std::collections::BTreeMap;
+
+    fn case(
+        problem: &str,
+        s: SchemeKind,
+        g: GradientKind,
+        l: Option<LimiterKind>,
+        n: usize,
+    ) -> Case {
+        Case {
+            problem: problem.into(),
+            scheme: s,
+            gradient: g,
+            limiter: l,
+            n,
+        }
+    }
+
+    fn record(c: &Case, metrics: &[(&str, f64)], failure: Option<FailureRecord>) -> RunRecord {
+        RunRecord {
+            spec: RunSpec {
+                problem: c.problem.clone(),
+                scheme: c.scheme.to_string(),
+                gradient: c.gradient.to_string(),
+                limiter: c.limiter.map(|l| l.to_string()),
+                kernel: "quintic".into(),
+                n: c.n,
+                t_end: 0.2,
+                dimension: 1,
+            },
+            status: if failure.is_some() { "failed" } else { "ok" }.into(),
+            failure,
+            metrics: metrics
+                .iter()
+                .map(|&(k, v)| (k.to_string(), v))
+                .collect::<BTreeMap<_, _>>(),
+            particles: 450,
+            steps: 123,
+            t_reached: 0.2,
+            wall_seconds: 1.5,
+            threads: 1,
+            particle_updates_per_second_per_core: 3.0e6,
+            pair_interactions_per_second: 1.0e8,
+            energy_drift: 1e-9,
+            crate_version: "0.1.0".into(),
+            git_commit: "unknown".into(),
+            snapshots: vec![],
+        }
+    }
+
+    fn args(extra: &[&str]) -> MatrixArgs {
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            a: MatrixArgs,
+        }
+        let mut argv = vec!["matrix"];
+        argv.extend_from_slice(extra);
+        Wrap::try_parse_from(argv).expect("valid arguments").a
+    }
+
+    #[test]
+    fn combination_counts() {
+        let c = combinations();
+        assert_eq!(c.len(), 18);
+        let unique: BTreeSet<String> = c.iter().map(|x| format!("{x:?}")).collect();
+        assert_eq!(unique.len(), 18);
+        // A limiter exactly for gsph, never first order in the default set.
+        for &(s, _, l) in &c {
+            assert_eq!(l.is_some(), s == SchemeKind::Gsph);
+            assert_ne!(l, Some(LimiterKind::None));
+        }
+        let gsph = c.iter().filter(|x| x.0 == SchemeKind::Gsph).count();
+        assert_eq!(gsph, 12);
+        let fo = first_order_combinations();
+        assert_eq!(fo.len(), 3);
+        assert!(fo.iter().all(|x| x.2 == Some(LimiterKind::None)));
+
+        assert_eq!(select(&args(&["--problems", "sod"])).unwrap().len(), 18);
+        assert_eq!(select(&args(&[])).unwrap().len(), 36);
+        assert_eq!(
+            select(&args(&["--problems", "sod", "--first-order"]))
+                .unwrap()
+                .len(),
+            21
+        );
+        let only = select(&args(&[
+            "--problems",
+            "sod",
+            "--schemes",
+            "gsph",
+            "--limiters",
+            "none,minmod",
+            "--gradients",
+            "std",
+        ]))
+        .unwrap();
+        let ids: Vec<String> = only.iter().map(Case::id).collect();
+        assert_eq!(ids, ["sod-gsph-std-minmod-n400", "sod-gsph-std-none-n400"]);
+        let paper = select(&args(&["--preset", "paper", "--problems", "123"])).unwrap();
+        assert!(paper.iter().all(|c| c.n == 3200 && c.problem == "123"));
+        assert!(select(&args(&["--schemes", "sphh"])).is_err());
+        assert!(select(&args(&["--problems", "nope"])).is_err());
+    }
+
+    #[test]
+    fn case_ids() {
+        use GradientKind::*;
+        use SchemeKind::*;
+        assert_eq!(case("sod", Ssph, Std, None, 400).id(), "sod-ssph-std-n400");
+        assert_eq!(
+            case("123", Disph, IIa, None, 3200).id(),
+            "123-disph-i-ia-n3200"
+        );
+        assert_eq!(
+            case("sod", Gsph, JIa, Some(LimiterKind::VanAlbada), 400).id(),
+            "sod-gsph-j-ia-van-albada-n400"
+        );
+        assert_eq!(
+            case("sod", Gsph, Std, Some(LimiterKind::None), 200).id(),
+            "sod-gsph-std-none-n200"
+        );
+        // Every id of the full matrix is distinct.
+        let all = select(&args(&["--first-order"])).unwrap();
+        let ids: BTreeSet<String> = all.iter().map(Case::id).collect();
+        assert_eq!(ids.len(), all.len());
+    }
+
+    #[test]
+    fn fnv1a_reference_values() {
+        assert_eq!(fnv1a(""), 0xcbf29ce484222325);
+        assert_eq!(fnv1a("a"), 0xaf63dc4c8601ec8c);
+        assert_eq!(fnv1a("foobar"), 0x85944171f73967e8);
+    }
+
+    #[test]
+    fn shards_partition_the_cases() {
+        let mut ids: Vec<String> = select(&args(&["--first-order"]))
+            .unwrap()
+            .iter()
+            .map(Case::id)
+            .collect();
+        ids.extend(
+            select(&args(&["--first-order", "--preset", "paper"]))
+                .unwrap()
+                .iter()
+                .map(Case::id),
+        );
+        for count in 1..=9 {
+            let shards: Vec<Shard> = (1..=count)
+                .map(|k| parse_shard(&format!("{k}/{count}")).unwrap())
+                .collect();
+            for id in &ids {
+                let owners = shards.iter().filter(|s| s.contains(id)).count();
+                assert_eq!(owners, 1, "{id} is in {owners} of {count} shards");
+            }
+            if count <= 4 {
+                // With 84 ids, no shard of at most four should be empty.
+                for s in &shards {
+                    assert!(ids.iter().any(|id| s.contains(id)), "{s:?} is empty");
+                }
+            }
+        }
+        for bad in ["0/3", "4/3", "1/0", "3", "a/b", ""] {
+            assert!(parse_shard(bad).is_err(), "{bad}");
+        }
+        assert_eq!(parse_shard("2/5").unwrap(), Shard { index: 2, count: 5 });
+    }
+
+    #[test]
+    fn csv_columns_cover_every_metric() {
+        use GradientKind::*;
+        use SchemeKind::*;
+        let a = case("sod", Ssph, Std, None, 400);
+        let b = case("123", Gsph, JIa, Some(LimiterKind::Minmod), 400);
+        let e = case("sod", Disph, IIa, None, 400);
+        let rows = vec![
+            Row {
+                outcome: Outcome::Done(Box::new(record(
+                    &a,
+                    &[("l1_u", 0.25), ("l1_rho", 0.5)],
+                    None,
+                ))),
+                case: a,
+            },
+            Row {
+                outcome: Outcome::Done(Box::new(record(
+                    &b,
+                    &[("u_centre", 0.75), ("l1_rho", 1.0)],
+                    Some(FailureRecord {
+                        t: 0.125,
+                        step: 77,
+                        reason: "negative pressure".into(),
+                        class: "state".into(),
+                    }),
+                ))),
+                case: b,
+            },
+            Row {
+                case: e,
+                outcome: Outcome::Error("disph is not implemented yet".into()),
+            },
+        ];
+        let (header, cells) = results_table(&rows);
+        assert_eq!(header.len(), FIXED_COLUMNS.len() + 3);
+        assert_eq!(
+            &header[..FIXED_COLUMNS.len()],
+            FIXED_COLUMNS.map(String::from)
+        );
+        assert_eq!(
+            &header[FIXED_COLUMNS.len()..],
+            ["l1_rho", "l1_u", "u_centre"]
+        );
+        assert!(cells.iter().all(|r| r.len() == header.len()));
+        let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+        let get = |row: usize, name: &str| cells[row][col(name)].as_str();
+        assert_eq!(get(0, "id"), "sod-ssph-std-n400");
+        assert_eq!(get(0, "l1_rho"), "0.5");
+        assert_eq!(get(0, "l1_u"), "0.25");
+        assert_eq!(get(0, "u_centre"), "");
+        assert_eq!(get(0, "limiter"), "");
+        assert_eq!(get(0, "status"), "ok");
+        assert_eq!(get(0, "failure_reason"), "");
+        assert_eq!(get(1, "limiter"), "minmod");
+        assert_eq!(get(1, "status"), "failed");
+        assert_eq!(get(1, "failure_t"), "0.125");
+        assert_eq!(get(1, "failure_step"), "77");
+        assert_eq!(get(1, "failure_reason"), "negative pressure");
+        assert_eq!(get(1, "l1_u"), "");
+        assert_eq!(get(1, "u_centre"), "0.75");
+        assert_eq!(get(1, "particles"), "450");
+        assert_eq!(get(2, "status"), "error");
+        assert_eq!(get(2, "failure_reason"), "disph is not implemented yet");
+        assert_eq!(get(2, "steps"), "");
+        assert_eq!(get(2, "l1_rho"), "");
+
+        // The CSV round-trips through a reader with the same shape, and the JSON has one entry
+        // per row with its id.
+        let bytes = results_csv(&rows).unwrap();
+        let mut r = csv::Reader::from_reader(bytes.as_slice());
+        assert_eq!(r.headers().unwrap().len(), header.len());
+        assert_eq!(r.records().count(), 3);
+        let json = results_json(&rows).unwrap();
+        let arr = json.as_array().unwrap();
+        assert_eq!(arr.len(), 3);
+        assert_eq!(arr[1]["id"], "123-gsph-j-ia-minmod-n400");
+        assert_eq!(arr[1]["failure"]["step"], 77);
+        assert_eq!(arr[2]["status"], "error");
+        assert_eq!(arr[2]["spec"]["scheme"], "disph");
+
+        // No rows: just the fixed columns.
+        assert_eq!(results_table(&[]).0.len(), FIXED_COLUMNS.len());
+    }
+
+    #[test]
+    fn finished_cases_are_recognised_on_disk() {
+        let root =
+            std::env::temp_dir().join(format!("sphbench-matrix-test-{}", std::process::id()));
+        let c = case(
+            "sod",
+            SchemeKind::Gsph,
+            GradientKind::Std,
+            Some(LimiterKind::VanLeer),
+            400,
+        );
+        let dir = root.join(c.id());
+        assert!(load(&dir, &c).is_none());
+        write_json(&dir.join(RUN_JSON), &record(&c, &[("l1_rho", 1.0)], None)).unwrap();
+        assert!(finished(&dir, &c).is_some());
+        assert!(matches!(load(&dir, &c), Some(Outcome::Done(_))));
+        // Same directory, other spec: not finished.
+        let mut other = c.clone();
+        other.n = 800;
+        assert!(finished(&dir, &other).is_none());
+        other = c.clone();
+        other.limiter = Some(LimiterKind::Minmod);
+        assert!(finished(&dir, &other).is_none());
+        // A corrupt record is not finished; an error.txt is an error.
+        write_atomic(&dir.join(RUN_JSON), b"{ not json").unwrap();
+        assert!(finished(&dir, &c).is_none());
+        write_atomic(&dir.join(ERROR_TXT), b"boom\n").unwrap();
+        assert_eq!(load(&dir, &c), Some(Outcome::Error("boom".into())));
+        let _ = fs::remove_dir_all(&root);
+    }
+
+    #[test]
+    fn preset_table() {
+        assert_eq!(preset_n("sod", Preset::Quick).unwrap(), 400);
+        assert_eq!(preset_n("123", Preset::Paper).unwrap(), 3200);
+        let e = preset_n("gresho", Preset::Quick).unwrap_err().to_string();
+        assert!(e.contains("--n"), "{e}");
+        // Every registered problem has a row (add one when a problem is added).
+        for name in problems::names() {
+            assert!(
+                preset_n(name, Preset::Quick).is_ok(),
+                "{name} has no preset row"
+            );
+        }
+    }
+}
