@@ -687,21 +687,21 @@ impl<const D: usize> Simulation<D> {
         }
     }
 
-    /// Current fields in the particles' original order.
+    /// Current fields in the particles' original order; p is the scheme's pressure of the
+    /// last force evaluation.
     pub fn snapshot(&self) -> Snapshot<D> {
         let n = self.x.len();
         let mut at = vec![0usize; n];
         for (i, &id) in self.id.iter().enumerate() {
             at[id as usize] = i;
         }
-        let g1 = self.gamma - 1.0;
         Snapshot {
             t: self.t,
             x: at.iter().map(|&i| self.x[i]).collect(),
             v: at.iter().map(|&i| self.v[i]).collect(),
             m: at.iter().map(|&i| self.m[i]).collect(),
             rho: at.iter().map(|&i| self.rho[i]).collect(),
-            p: at.iter().map(|&i| g1 * self.rho[i] * self.u[i]).collect(),
+            p: at.iter().map(|&i| self.p[i]).collect(),
             u: at.iter().map(|&i| self.u[i]).collect(),
             h: at.iter().map(|&i| self.h[i]).collect(),
             tag: at.iter().map(|&i| self.tag[i]).collect(),
@@ -798,4 +798,97 @@ fn gather_forces<S: Scheme<D>, G: PairGradient<D>, const D: usize>(
             .map(|i| scheme.force(inp, grad, i))
             .collect_into_vec(out);
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Slope limiter that takes the second-order path but reconstructs nothing.
+    #[derive(Clone, Copy)]
+    struct ZeroSlope;
+    impl crate::limiter::Limiter for ZeroSlope {
+        const SECOND_ORDER: bool = true;
+        fn phi(&self, _a: f64, _b: f64) -> f64 {
+            0.0
+        }
+    }
+
+    #[test]
+    fn second_order_path_with_zero_slopes_is_first_order_gsph() {
+        let mut p = Particles::<2>::default();
+        let mut s = 7u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..400 {
+            let x = Vector::<2>::new(rnd(), rnd());
+            let v = Vector::<2>::new(rnd() - 0.5, rnd() - 0.5);
+            p.push(x, v, 1.0 / 400.0, 1.0 + rnd(), 0.0, 0);
+        }
+        let domain = Domain::periodic(Vector::<2>::zeros(), Vector::<2>::repeat(1.0));
+        let cfg = SolverConfig {
+            scheme: SchemeKind::Gsph,
+            limiter: Some(LimiterKind::Minmod),
+            ..Default::default()
+        };
+        let mut sim = Simulation::new(p, domain, 1.4, &cfg).unwrap();
+        sim.dt_last = 1e-3;
+        let run = |sim: &Simulation<2>, lim: &dyn Fn(&PairInput<'_, 2>, &mut Vec<Force<2>>)| {
+            let inp = PairInput {
+                x: &sim.x,
+                v: &sim.vp,
+                m: &sim.m,
+                u: &sim.up,
+                h: &sim.h,
+                rho: &sim.rho,
+                p: &sim.p,
+                c: &sim.c,
+                f: &sim.f,
+                disph_gamma: &sim.disph_gamma,
+                balsara: &sim.balsara,
+                moments: &sim.moments,
+                list: &sim.list,
+                domain: &sim.domain,
+                gamma: sim.gamma,
+                dt: sim.dt_last,
+            };
+            let mut out = Vec::new();
+            lim(&inp, &mut out);
+            out
+        };
+        let grad = KernelGradient(QuinticSpline);
+        let first = run(&sim, &|inp, out| {
+            let s = Gsph {
+                limiter: FirstOrder,
+                beta: 3.0,
+            };
+            gather_forces(&sim.pool, inp, &s, &grad, out)
+        });
+        let zero = run(&sim, &|inp, out| {
+            let s = Gsph {
+                limiter: ZeroSlope,
+                beta: 3.0,
+            };
+            gather_forces(&sim.pool, inp, &s, &grad, out)
+        });
+        let minmod = run(&sim, &|inp, out| {
+            let s = Gsph {
+                limiter: Minmod,
+                beta: 3.0,
+            };
+            gather_forces(&sim.pool, inp, &s, &grad, out)
+        });
+        let mut differs = false;
+        for i in 0..first.len() {
+            assert_eq!(first[i].a, zero[i].a);
+            assert_eq!(first[i].dudt, zero[i].dudt);
+            differs |= first[i].a != minmod[i].a;
+        }
+        assert!(differs, "the reconstruction must matter for minmod");
+        sim.recompute().unwrap();
+    }
 }

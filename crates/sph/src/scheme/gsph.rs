@@ -49,7 +49,6 @@ impl<L: Limiter, const D: usize> Scheme<D> for Gsph<L> {
                 u: vj.dot(&e),
                 p: pj,
             };
-            let (mut c_r, mut c_l) = (ci, cj);
             if L::SECOND_ORDER {
                 let (mi, mj) = (&inp.moments[i], &inp.moments[j]);
                 let di = (0.5 * (1.0 - ci * inp.dt / r)).clamp(0.0, 0.5);
@@ -86,12 +85,13 @@ impl<L: Limiter, const D: usize> Scheme<D> for Gsph<L> {
                         u: u_l,
                         p: p_l,
                     };
-                    c_r = (gamma * p_r / rho_r).sqrt();
-                    c_l = (gamma * p_l / rho_l).sqrt();
                 } else {
                     acc.first_order_pairs += 1;
                 }
             }
+            // the same sound-speed formula on both paths keeps first order bitwise identical
+            let c_r = (gamma * right.p / right.rho).sqrt();
+            let c_l = (gamma * left.p / left.rho).sqrt();
             let (p_star, u_star) = star_pu(left, c_l, right, c_r, gamma);
             let g = gi * fi + gj * (inp.f[j] / (rhoj * rhoj));
             let vbar = (vi + vj) * 0.5;
