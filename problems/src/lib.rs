@@ -106,10 +106,14 @@ impl AnyProblem {
 
 /// Registry: every problem by its command-line name.
 pub fn registry() -> Vec<AnyProblem> {
-    vec![
+    let mut v = vec![
         AnyProblem::D1(Box::new(shock_tube::ShockTube::sod())),
         AnyProblem::D1(Box::new(shock_tube::ShockTube::one_two_three())),
-    ]
+    ];
+    for k in 1..=5 {
+        v.push(AnyProblem::D1(Box::new(shock_tube::ShockTube::toro(k))));
+    }
+    v
 }
 
 pub fn names() -> Vec<&'static str> {

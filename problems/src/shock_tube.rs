@@ -94,6 +94,56 @@ impl ShockTube {
         )
     }
 
+    /// Toro (2009) §4.3 tests 1-5 with x0 = 0.5 and the chapter-4 output times. The tube is
+    /// long enough that the seam's (mirrored) Riemann problem stays outside [0, 1]: test 5's
+    /// seam is a pair of fast rarefactions that needs 1.5 on the left.
+    pub fn toro(k: usize) -> Self {
+        let (name, summary, l, r, t, tube) = match k {
+            1 => (
+                "toro1",
+                "Toro test 1: Sod-like rarefaction, contact, shock (t = 0.25)",
+                (1.0, 0.0, 1.0),
+                (0.125, 0.0, 0.1),
+                0.25,
+                (-0.5, 1.5),
+            ),
+            2 => (
+                "toro2",
+                "Toro test 2: the 123 problem, near-vacuum centre (t = 0.15)",
+                (1.0, -2.0, 0.4),
+                (1.0, 2.0, 0.4),
+                0.15,
+                (-0.5, 1.5),
+            ),
+            3 => (
+                "toro3",
+                "Toro test 3: left blast wave, pressure ratio 1e5 (t = 0.012)",
+                (1.0, 0.0, 1000.0),
+                (1.0, 0.0, 0.01),
+                0.012,
+                (-0.5, 1.5),
+            ),
+            4 => (
+                "toro4",
+                "Toro test 4: right blast wave, pressure ratio 1e4 (t = 0.035)",
+                (1.0, 0.0, 0.01),
+                (1.0, 0.0, 100.0),
+                0.035,
+                (-0.5, 1.5),
+            ),
+            5 => (
+                "toro5",
+                "Toro test 5: collision of two strong shocks (t = 0.035)",
+                (5.99924, 19.5975, 460.894),
+                (5.99242, -6.19633, 46.0950),
+                0.035,
+                (-1.5, 1.5),
+            ),
+            _ => panic!("Toro's tests are numbered 1 to 5"),
+        };
+        Self::new(name, summary, l, r, 1.4, t, tube, k == 2)
+    }
+
     fn denser(&self) -> f64 {
         self.left.rho.max(self.right.rho)
     }
@@ -284,5 +334,35 @@ mod tests {
         // the two central particles sit symmetrically inside the star region
         assert!(m["u_centre_rel_err"].abs() < 1e-12);
         assert!((m["u_centre_exact"] - 0.00189387 / (0.4 * 0.0218521)).abs() < 1e-5);
+    }
+}
+
+#[cfg(test)]
+mod seam_tests {
+    use super::*;
+    use sph::riemann::ExactRiemann;
+
+    /// Neither the seam's waves nor the main problem's reach where they must not by t_end.
+    #[test]
+    fn seams_stay_outside_the_measured_interval() {
+        let mut tubes = vec![ShockTube::sod(), ShockTube::one_two_three()];
+        tubes.extend((1..=5).map(ShockTube::toro));
+        for p in tubes {
+            let (a, b) = p.tube;
+            let (lo, hi) = p.exact.waves().extent();
+            let seam = ExactRiemann::new(p.right, p.left, p.gamma).unwrap();
+            let (slo, shi) = seam.waves().extent();
+            let t = p.t_end;
+            assert!(
+                a + shi * t < 0.0 && b + slo * t > 1.0,
+                "{}: seam waves reach [0, 1]",
+                p.name
+            );
+            assert!(
+                p.x0 + lo * t > a && p.x0 + hi * t < b,
+                "{}: waves reach the seam",
+                p.name
+            );
+        }
     }
 }

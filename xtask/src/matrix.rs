@@ -46,13 +46,22 @@ impl fmt::Display for Preset {
     }
 }
 
-/// Resolution parameter `n` per problem: (problem, quick, paper). Add a row per new problem.
+/// Resolution parameter `n` per problem: (problem, quick, paper). Add a row per new problem; a
+/// 1D problem without a row (another shock tube) takes [`DEFAULT_1D`].
 const RESOLUTIONS: &[(&str, usize, usize)] = &[("sod", 400, 3200), ("123", 400, 3200)];
 
-fn preset_n(problem: &str, preset: Preset) -> Result<usize> {
-    let Some(&(_, quick, paper)) = RESOLUTIONS.iter().find(|r| r.0 == problem) else {
+/// (quick, paper) for 1D problems that have no row of their own.
+const DEFAULT_1D: (usize, usize) = (400, 3200);
+
+fn preset_n(problem: &str, dim: usize, preset: Preset) -> Result<usize> {
+    let row = RESOLUTIONS
+        .iter()
+        .find(|r| r.0 == problem)
+        .map(|&(_, q, p)| (q, p))
+        .or((dim == 1).then_some(DEFAULT_1D));
+    let Some((quick, paper)) = row else {
         bail!(
-            "no {preset} resolution for problem '{problem}' (known: {}); pass --n",
+            "no {preset} resolution for the {dim}D problem '{problem}' (rows: {}); pass --n",
             RESOLUTIONS
                 .iter()
                 .map(|r| r.0)
@@ -334,10 +343,10 @@ fn select(args: &MatrixArgs) -> Result<Vec<Case>> {
         if !seen.insert(name.to_string()) {
             continue;
         }
-        problems::lookup(name)?;
+        let dim = problems::lookup(name)?.dim();
         let n = match args.n {
             Some(n) => n,
-            None => preset_n(name, args.preset)?,
+            None => preset_n(name, dim, args.preset)?,
         };
         cases.extend(combos.iter().map(|&(scheme, gradient, limiter)| Case {
             problem: name.to_string(),
@@ -961,15 +970,20 @@ mod tests {
 
     #[test]
     fn preset_table() {
-        assert_eq!(preset_n("sod", Preset::Quick).unwrap(), 400);
-        assert_eq!(preset_n("123", Preset::Paper).unwrap(), 3200);
-        let e = preset_n("gresho", Preset::Quick).unwrap_err().to_string();
-        assert!(e.contains("--n"), "{e}");
-        // Every registered problem has a row (add one when a problem is added).
-        for name in problems::names() {
+        assert_eq!(preset_n("sod", 1, Preset::Quick).unwrap(), 400);
+        assert_eq!(preset_n("123", 1, Preset::Paper).unwrap(), 3200);
+        assert_eq!(preset_n("another-tube", 1, Preset::Paper).unwrap(), 3200);
+        let e = preset_n("gresho", 2, Preset::Quick)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--n") && e.contains("2D"), "{e}");
+        // Every registered problem resolves: a 2D or 3D problem needs a row in RESOLUTIONS.
+        for p in problems::registry() {
             assert!(
-                preset_n(name, Preset::Quick).is_ok(),
-                "{name} has no preset row"
+                preset_n(p.name(), p.dim(), Preset::Quick).is_ok(),
+                "{} ({}D) has no row in RESOLUTIONS",
+                p.name(),
+                p.dim()
             );
         }
     }

@@ -109,51 +109,7 @@ pub fn snapshot_csv<const D: usize>(s: &Snapshot<D>) -> Result<Vec<u8>> {
         row.push(s.tag[i].to_string());
         w.write_record(&row)?;
     }
-    Ok(w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))?)
-}
-
-/// Parse a snapshot written by `snapshot_csv` (the time comes from the caller).
-pub fn parse_snapshot<const D: usize>(text: &str, t: f64, what: &str) -> Result<Snapshot<D>> {
-    let mut r = csv::Reader::from_reader(text.as_bytes());
-    let header = r
-        .headers()
-        .with_context(|| format!("{what}: no header"))?
-        .clone();
-    let want = 2 * D + 6;
-    anyhow::ensure!(
-        header.len() == want,
-        "{what}: expected {want} columns for a {D}D snapshot, found {}",
-        header.len()
-    );
-    let mut s = Snapshot::<D> {
-        t,
-        ..Default::default()
-    };
-    for (line, rec) in r.records().enumerate() {
-        let rec = rec.with_context(|| format!("{what}: malformed row {}", line + 2))?;
-        let num = |k: usize| -> Result<f64> {
-            rec.get(k)
-                .and_then(|v| v.parse::<f64>().ok())
-                .with_context(|| {
-                    format!("{what}: row {} column {} is not a number", line + 2, k + 1)
-                })
-        };
-        let mut x = sph::Vector::<D>::zeros();
-        let mut v = sph::Vector::<D>::zeros();
-        for k in 0..D {
-            x[k] = num(k)?;
-            v[k] = num(D + k)?;
-        }
-        s.x.push(x);
-        s.v.push(v);
-        s.m.push(num(2 * D)?);
-        s.rho.push(num(2 * D + 1)?);
-        s.p.push(num(2 * D + 2)?);
-        s.u.push(num(2 * D + 3)?);
-        s.h.push(num(2 * D + 4)?);
-        s.tag.push(num(2 * D + 5)? as u32);
-    }
-    Ok(s)
+    w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))
 }
 
 /// The current commit, with "-dirty" for uncommitted changes; "unknown" outside a checkout.

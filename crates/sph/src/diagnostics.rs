@@ -28,8 +28,8 @@ impl Totals {
         };
         for i in 0..x.len() {
             t.mass += m[i];
-            for k in 0..D {
-                t.momentum[k] += m[i] * v[i][k];
+            for (k, vk) in v[i].iter().enumerate() {
+                t.momentum[k] += m[i] * vk;
             }
             let l = cross3(&x[i], &v[i]) * m[i];
             for k in 0..3 {

@@ -65,6 +65,30 @@ impl fmt::Display for FailureReason {
 }
 
 impl FailureReason {
+    /// Map an internal (cell-ordered) particle index to the particle's original index.
+    fn relabel(self, id: &[u32]) -> Self {
+        let orig = |i: usize| id.get(i).map_or(i, |&k| k as usize);
+        match self {
+            Self::NonFinite { field, particle } => Self::NonFinite {
+                field,
+                particle: orig(particle),
+            },
+            Self::NonPositiveDensity { particle, value } => Self::NonPositiveDensity {
+                particle: orig(particle),
+                value,
+            },
+            Self::NonPositiveEnergy { particle, value } => Self::NonPositiveEnergy {
+                particle: orig(particle),
+                value,
+            },
+            Self::SmoothingLength { particle, detail } => Self::SmoothingLength {
+                particle: orig(particle),
+                detail,
+            },
+            r @ Self::TimestepCollapse { .. } => r,
+        }
+    }
+
     /// Short machine-readable class for tables.
     pub fn class(&self) -> &'static str {
         match self {
@@ -301,7 +325,9 @@ impl<const D: usize> Simulation<D> {
                 dt = remaining;
             }
             self.dt_last = dt;
-            self.kdk(dt).map_err(fail)?;
+            if let Err(r) = self.kdk(dt) {
+                return Err(fail(r.relabel(&self.id)));
+            }
             self.step += 1;
             if target - self.t <= 1e-14 * target.abs() || dt == remaining {
                 self.t = target;
@@ -343,7 +369,7 @@ impl<const D: usize> Simulation<D> {
 
     fn check_state(&self, what: &'static str, predicted: bool) -> Result<(), FailureReason> {
         let u = if predicted { &self.up } else { &self.u };
-        for i in 0..self.x.len() {
+        for (i, &ui) in u.iter().enumerate() {
             if !self.x[i]
                 .iter()
                 .chain(self.v[i].iter())
@@ -354,16 +380,16 @@ impl<const D: usize> Simulation<D> {
                     particle: i,
                 });
             }
-            if !u[i].is_finite() {
+            if !ui.is_finite() {
                 return Err(FailureReason::NonFinite {
                     field: "internal energy",
                     particle: i,
                 });
             }
-            if u[i] <= 0.0 {
+            if ui <= 0.0 {
                 return Err(FailureReason::NonPositiveEnergy {
                     particle: i,
-                    value: u[i],
+                    value: ui,
                 });
             }
         }
@@ -373,7 +399,7 @@ impl<const D: usize> Simulation<D> {
     /// Neighbours, h and density, equation of state, gradients, forces and the next
     /// timestep, all from the current positions and the predicted velocities and energies.
     fn evaluate(&mut self) -> Result<(), FailureReason> {
-        if self.step % REORDER_EVERY == 0 {
+        if self.step.is_multiple_of(REORDER_EVERY) {
             self.reorder();
         }
         self.density()?;

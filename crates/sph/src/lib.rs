@@ -4,6 +4,9 @@
 //! Results do not depend on the thread count: every pass is a per-particle gather over a
 //! neighbour list in fixed order, and reductions run sequentially in particle order.
 
+// `!(x > 0.0)` is deliberate throughout: NaN must fail every health check.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod config;
 pub mod diagnostics;
 pub mod domain;

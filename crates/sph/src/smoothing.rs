@@ -123,7 +123,7 @@ pub fn solve_h<K: Kernel, const D: usize>(
             hi = h;
         }
         let mut next = h - g / dg;
-        if !(next > lo && next < hi) || !next.is_finite() {
+        if !(next > lo && next < hi && next.is_finite()) {
             next = 0.5 * (lo + hi);
         }
         if (next - h).abs() <= tol * h || g == 0.0 {
