@@ -424,7 +424,9 @@ impl<const D: usize> Simulation<D> {
     /// Sort particles by grid cell so that neighbours sit close in memory.
     fn reorder(&mut self) {
         let hmax = self.h.iter().fold(0.0f64, |a, &b| a.max(b));
-        self.grid.build(&self.x, SEARCH_FACTOR * hmax, &self.domain);
+        let (grid, x, domain) = (&mut self.grid, &self.x, &self.domain);
+        self.pool
+            .install(|| grid.build(x, SEARCH_FACTOR * hmax, domain));
         let order: Vec<usize> = self.grid.cell_order().iter().map(|&i| i as usize).collect();
         fn permute<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
             let new: Vec<T> = order.iter().map(|&i| v[i]).collect();
@@ -459,15 +461,10 @@ impl<const D: usize> Simulation<D> {
                     ),
                 });
             }
-            let smax = self.search.iter().fold(0.0f64, |a, &b| a.max(b));
-            self.grid.build(&self.x, smax, &self.domain);
-            build_lists(
-                &mut self.grid,
-                &self.x,
-                &self.search,
-                &self.domain,
-                &mut self.list,
-            );
+            let (grid, list) = (&mut self.grid, &mut self.list);
+            let (x, search, domain) = (&self.x, &self.search, &self.domain);
+            self.pool
+                .install(|| build_lists(grid, x, search, domain, list));
             let (x, m, up, h, search, list, domain, kernel) = (
                 &self.x,
                 &self.m,

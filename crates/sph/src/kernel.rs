@@ -2,21 +2,36 @@
 
 use std::f64::consts::PI;
 
-/// A compactly supported radial kernel in `D` dimensions.
+/// A compactly supported radial kernel W(r, h) = norm_d(h) w(r/h), support radius h.
 pub trait Kernel: Copy + Send + Sync {
+    /// Shape function w(q) and dw/dq on q = r/h (zero for q >= 1).
+    fn shape(&self, q: f64) -> (f64, f64);
+    /// sigma_d h^-d.
+    fn norm<const D: usize>(&self, h: f64) -> f64;
+
     /// W(r, h) in D dimensions.
-    fn w<const D: usize>(&self, r: f64, h: f64) -> f64;
+    #[inline(always)]
+    fn w<const D: usize>(&self, r: f64, h: f64) -> f64 {
+        self.norm::<D>(h) * self.shape(r / h).0
+    }
     /// dW/dr at (r, h); 0 at r = 0.
-    fn dw_dr<const D: usize>(&self, r: f64, h: f64) -> f64;
+    #[inline(always)]
+    fn dw_dr<const D: usize>(&self, r: f64, h: f64) -> f64 {
+        self.norm::<D>(h) / h * self.shape(r / h).1
+    }
     /// dW/dh at (r, h).
-    fn dw_dh<const D: usize>(&self, r: f64, h: f64) -> f64;
-    /// W, dW/dr and dW/dh together (the density pass needs all three).
+    #[inline(always)]
+    fn dw_dh<const D: usize>(&self, r: f64, h: f64) -> f64 {
+        self.all::<D>(r, h).2
+    }
+    /// W, dW/dr and dW/dh together.
+    #[inline(always)]
     fn all<const D: usize>(&self, r: f64, h: f64) -> (f64, f64, f64) {
-        (
-            self.w::<D>(r, h),
-            self.dw_dr::<D>(r, h),
-            self.dw_dh::<D>(r, h),
-        )
+        let q = r / h;
+        let (w, dw) = self.shape(q);
+        let n = self.norm::<D>(h);
+        let nh = n / h;
+        (n * w, nh * dw, -nh * (D as f64 * w + q * dw))
     }
 }
 
@@ -76,29 +91,14 @@ fn inv_pow<const D: usize>(h: f64) -> f64 {
 
 impl Kernel for QuinticSpline {
     #[inline(always)]
-    fn w<const D: usize>(&self, r: f64, h: f64) -> f64 {
-        Self::sigma(D) * inv_pow::<D>(h) * Self::shape(r / h).0
+    fn shape(&self, q: f64) -> (f64, f64) {
+        Self::shape(q)
     }
 
     #[inline(always)]
-    fn dw_dr<const D: usize>(&self, r: f64, h: f64) -> f64 {
-        Self::sigma(D) * inv_pow::<D>(h) / h * Self::shape(r / h).1
-    }
-
-    #[inline(always)]
-    fn dw_dh<const D: usize>(&self, r: f64, h: f64) -> f64 {
-        let q = r / h;
-        let (w, dw) = Self::shape(q);
-        -Self::sigma(D) * inv_pow::<D>(h) / h * (D as f64 * w + q * dw)
-    }
-
-    #[inline(always)]
-    fn all<const D: usize>(&self, r: f64, h: f64) -> (f64, f64, f64) {
-        let q = r / h;
-        let (w, dw) = Self::shape(q);
-        let n = Self::sigma(D) * inv_pow::<D>(h);
-        let nh = n / h;
-        (n * w, nh * dw, -nh * (D as f64 * w + q * dw))
+    fn norm<const D: usize>(&self, h: f64) -> f64 {
+        let sigma = const { QuinticSpline::sigma(D) };
+        sigma * inv_pow::<D>(h)
     }
 }
 

@@ -14,7 +14,6 @@ pub mod gradient;
 pub mod integrate;
 pub mod kernel;
 pub mod limiter;
-#[path = "neighbours_stub.rs"]
 pub mod neighbours;
 pub mod particles;
 pub mod riemann;

@@ -77,25 +77,29 @@ pub fn solve_h<K: Kernel, const D: usize>(
     n_ngb: f64,
     tol: f64,
 ) -> Density {
-    let target = w_self * n_ngb / ball_factor(D);
-    let hd = |h: f64| h.powi(D as i32);
-    // g(h) = sum w W h^d - target is increasing in h, and g(0+) < 0 because W(0) h^d = sigma w(0).
+    let sigma = kernel.norm::<D>(1.0);
+    let target = w_self * n_ngb / ball_factor(D) / sigma;
+    let w0 = kernel.shape(0.0).0;
+    // With W = sigma h^-d w(q): g(h) = rho h^d / sigma - target = sum_j w_j w(r_j/h) - target,
+    // increasing in h, with g(0+) < 0 because w(0) < N_ngb / (A_d sigma_d).
+    // Returns g, dg/dh and the two sums rho and drho/dh need.
     let eval = |h: f64| {
-        let (w0, _, dh0) = kernel.all::<D>(0.0, h);
-        let mut rho = w_self * w0;
-        let mut drho = w_self * dh0;
+        let inv_h = 1.0 / h;
+        let (mut sw, mut sqdw) = (w_self * w0, 0.0);
         for n in near {
-            if n.r < h {
-                let (w, _, dh) = kernel.all::<D>(n.r, h);
+            let q = n.r * inv_h;
+            if q < 1.0 {
+                let (w, dw) = kernel.shape(q);
                 let wj = weight(n.j as usize);
-                rho += wj * w;
-                drho += wj * dh;
+                sw += wj * w;
+                sqdw += wj * q * dw;
             }
         }
-        let g = rho * hd(h) - target;
-        // d(rho h^d)/dh
-        let dg = drho * hd(h) + D as f64 * rho * hd(h) / h;
-        (g, dg, rho, drho)
+        (sw - target, -sqdw * inv_h, sw, sqdw)
+    };
+    let finish = |h: f64, sw: f64, sqdw: f64| {
+        let n = kernel.norm::<D>(h);
+        (n * sw, -n / h * (D as f64 * sw + sqdw))
     };
     let (g_hi, _, _, _) = eval(search);
     if g_hi < 0.0 {
@@ -116,7 +120,7 @@ pub fn solve_h<K: Kernel, const D: usize>(
         0.8 * search
     };
     for it in 1..=100 {
-        let (g, dg, rho, drho) = eval(h);
+        let (g, dg, sw, sqdw) = eval(h);
         if g < 0.0 {
             lo = h;
         } else {
@@ -128,6 +132,7 @@ pub fn solve_h<K: Kernel, const D: usize>(
         }
         if (next - h).abs() <= tol * h || g == 0.0 {
             // Newton's last correction is below tol: report the state at `h` consistently.
+            let (rho, drho) = finish(h, sw, sqdw);
             return Density {
                 h,
                 rho,
