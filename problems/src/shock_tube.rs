@@ -2,7 +2,7 @@
 //! the left state fills [a, x0), the right state [x0, b), and the seam b = a sits far enough
 //! from x0 that its waves never reach the measured interval [0, 1] by t_end.
 
-use sph::riemann::{ExactRiemann, Primitive};
+use sph::riemann::{ExactRiemann, Middle, Primitive, Wave};
 use sph::{Domain, Particles, Snapshot, Vector};
 
 use crate::{Metrics, Problem, ProblemError, Profiles, Scene, mean_abs};
@@ -164,6 +164,29 @@ impl ShockTube {
     }
 }
 
+/// Distance over which the particle density goes from 10% to 90% of a jump from `before`
+/// (left) to `after` (right) near `at`, looking within `window` either side; NaN when the
+/// profile never crosses both levels there.
+fn jump_width(snap: &Snapshot<1>, at: f64, before: f64, after: f64, window: f64) -> f64 {
+    let mut pts: Vec<(f64, f64)> = (0..snap.len())
+        .map(|i| (snap.x[i][0], snap.rho[i]))
+        .filter(|(x, _)| (x - at).abs() < window)
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let level = |frac: f64| before + frac * (after - before);
+    let crossing = |frac: f64| {
+        let y = level(frac);
+        pts.windows(2).find_map(|w| {
+            let ((x0, r0), (x1, r1)) = (w[0], w[1]);
+            ((r0 - y) * (r1 - y) <= 0.0 && r0 != r1).then(|| x0 + (y - r0) / (r1 - r0) * (x1 - x0))
+        })
+    };
+    match (crossing(0.1), crossing(0.9)) {
+        (Some(a), Some(b)) => (b - a).abs(),
+        _ => f64::NAN,
+    }
+}
+
 impl Problem<1> for ShockTube {
     fn name(&self) -> &'static str {
         self.name
@@ -244,6 +267,23 @@ impl Problem<1> for ShockTube {
         m.insert("l1_p".into(), l1(&|i, e| (snap.p[i], e.p)));
         m.insert("l1_u".into(), l1(&|i, e| (snap.u[i], self.energy(e))));
         m.insert("n_measured".into(), inside.len() as f64);
+        // widths of the contact and of the shocks: numerical viscosity made visible
+        let waves = self.exact.waves();
+        let st = self.exact.star;
+        if let Middle::Contact { speed } = waves.middle
+            && (st.rho_l - st.rho_r).abs() > 0.05 * st.rho_l.max(st.rho_r)
+        {
+            let w = jump_width(snap, self.x0 + speed * t, st.rho_l, st.rho_r, 0.05);
+            m.insert("contact_width".into(), w);
+        }
+        if let Wave::Shock { speed } = waves.right {
+            let w = jump_width(snap, self.x0 + speed * t, st.rho_r, self.right.rho, 0.05);
+            m.insert("shock_width".into(), w);
+        }
+        if let Wave::Shock { speed } = waves.left {
+            let w = jump_width(snap, self.x0 + speed * t, self.left.rho, st.rho_l, 0.05);
+            m.insert("shock_width_left".into(), w);
+        }
         if self.centre_metric {
             // mean of the two particles nearest the centre (one each side for symmetric data)
             let mut by_dist: Vec<usize> = (0..snap.len()).collect();

@@ -36,7 +36,7 @@ pub struct RunRecord {
     /// "ok" or "failed".
     pub status: String,
     pub failure: Option<FailureRecord>,
-    /// Metrics of the last snapshot written (the failure time for a failed run).
+    /// Metrics of the final snapshot; empty for a failed run.
     pub metrics: BTreeMap<String, f64>,
     pub particles: usize,
     pub steps: u64,

@@ -96,6 +96,8 @@ fn run_dim<const D: usize>(
         });
         wall += clock.elapsed().as_secs_f64();
         if let Err(f) = result {
+            // the state after a failed step is not a solution: record no metrics
+            metrics = Default::default();
             failure = Some(FailureRecord {
                 t: f.t,
                 step: f.step,
