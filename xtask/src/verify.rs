@@ -24,11 +24,16 @@ struct Case {
     problem: String,
     scheme: String,
     gradient: String,
+    /// GSPH limiter; absent for other schemes.
+    limiter: Option<String>,
     n: usize,
     /// Part of the quick (CI) set.
     quick: bool,
     /// Upper bounds on metrics.
     max: BTreeMap<String, f64>,
+    /// Lower bounds on metrics.
+    #[serde(default)]
+    min: BTreeMap<String, f64>,
     #[allow(dead_code)]
     rationale: String,
 }
@@ -55,8 +60,8 @@ pub fn verify(quick: bool, out: Option<&Path>, bounds: &Path) -> Result<ExitCode
     let cases: Vec<&Case> = file.cases.iter().filter(|c| c.quick || !quick).collect();
     anyhow::ensure!(!cases.is_empty(), "{}: no cases selected", bounds.display());
     println!(
-        "{:<6} {:<6} {:<5} {:>6} {:>11} {:>11} {:>6} {:>8} {:>10}  verdict",
-        "prob", "scheme", "grad", "N", "L1 rho", "L1 u", "steps", "seconds", "upd/s/core"
+        "{:<28} {:>6} {:>11} {:>11} {:>6} {:>8} {:>10}  verdict",
+        "case (n)", "N", "L1 rho", "L1 u", "steps", "seconds", "upd/s/core"
     );
     let mut failures = Vec::new();
     let mut results: BTreeMap<(String, String, String, usize), BTreeMap<String, f64>> =
@@ -66,18 +71,17 @@ pub fn verify(quick: bool, out: Option<&Path>, bounds: &Path) -> Result<ExitCode
             problem: c.problem.clone(),
             scheme: c.scheme.parse()?,
             gradient: c.gradient.parse()?,
-            limiter: None,
+            limiter: c.limiter.as_deref().map(str::parse).transpose()?,
             n: c.n,
             t_end: None,
             threads: 0,
             progress: true,
         };
-        let dir = out.map(|o| {
-            o.join(format!(
-                "{}-{}-{}-n{}",
-                c.problem, c.scheme, c.gradient, c.n
-            ))
-        });
+        let label = match &c.limiter {
+            Some(l) => format!("{}-{}-{}-{l}-n{}", c.problem, c.scheme, c.gradient, c.n),
+            None => format!("{}-{}-{}-n{}", c.problem, c.scheme, c.gradient, c.n),
+        };
+        let dir = out.map(|o| o.join(&label));
         let rec = execute(&opts, dir.as_deref())?;
         let mut bad: Vec<String> = Vec::new();
         if let Some(f) = &rec.failure {
@@ -90,12 +94,17 @@ pub fn verify(quick: bool, out: Option<&Path>, bounds: &Path) -> Result<ExitCode
                 None => bad.push(format!("metric {k} missing")),
             }
         }
+        for (k, &limit) in &c.min {
+            match rec.metrics.get(k) {
+                Some(&v) if v >= limit => {}
+                Some(&v) => bad.push(format!("{k} = {v:.4e} < {limit:.4e}")),
+                None => bad.push(format!("metric {k} missing")),
+            }
+        }
         let get = |k: &str| rec.metrics.get(k).copied().unwrap_or(f64::NAN);
         println!(
-            "{:<6} {:<6} {:<5} {:>6} {:>11.4e} {:>11.4e} {:>6} {:>8.3} {:>10.3e}  {}",
-            c.problem,
-            c.scheme,
-            c.gradient,
+            "{:<28} {:>6} {:>11.4e} {:>11.4e} {:>6} {:>8.3} {:>10.3e}  {}",
+            label,
             rec.particles,
             get("l1_rho"),
             get("l1_u"),
@@ -109,18 +118,14 @@ pub fn verify(quick: bool, out: Option<&Path>, bounds: &Path) -> Result<ExitCode
             }
         );
         if !bad.is_empty() {
-            failures.push(format!(
-                "{} {} n={}: {}",
-                c.problem,
-                c.scheme,
-                c.n,
-                bad.join("; ")
-            ));
+            failures.push(format!("{label}: {}", bad.join("; ")));
         }
-        results.insert(
-            (c.problem.clone(), c.scheme.clone(), c.gradient.clone(), c.n),
-            rec.metrics,
-        );
+        if c.limiter.is_none() {
+            results.insert(
+                (c.problem.clone(), c.scheme.clone(), c.gradient.clone(), c.n),
+                rec.metrics,
+            );
+        }
     }
     for cl in &file.claims {
         let key = |n| {
