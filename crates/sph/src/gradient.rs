@@ -20,27 +20,38 @@ pub trait PairGradient<const D: usize>: Sync {
     ) -> (Vector<D>, Vector<D>);
 }
 
-/// The analytic kernel gradient, dW/dr e_ij.
+/// The analytic kernel gradient, dW/dr e_ij, with each particle's 1/h and sigma h^-(d+1)
+/// computed once per evaluation ([`kernel_scale`]) so that pair loops divide by r only.
 #[derive(Clone, Copy)]
-pub struct KernelGradient<K>(pub K);
+pub struct KernelGradient<'a, K> {
+    pub kernel: K,
+    pub scale: &'a [[f64; 2]],
+}
 
-impl<K: Kernel, const D: usize> PairGradient<D> for KernelGradient<K> {
+/// (1/h, sigma h^-(d+1)) for the kernel gradient at h.
+#[inline]
+pub fn kernel_scale<K: Kernel, const D: usize>(kernel: &K, h: f64) -> [f64; 2] {
+    [1.0 / h, kernel.norm::<D>(h) / h]
+}
+
+impl<K: Kernel, const D: usize> PairGradient<D> for KernelGradient<'_, K> {
     #[inline(always)]
     fn pair(
         &self,
-        _i: usize,
-        _j: usize,
+        i: usize,
+        j: usize,
         dx: &Vector<D>,
         r: f64,
-        hi: f64,
-        hj: f64,
+        _hi: f64,
+        _hj: f64,
     ) -> (Vector<D>, Vector<D>) {
         if r == 0.0 {
             return (Vector::<D>::zeros(), Vector::<D>::zeros());
         }
         let inv_r = 1.0 / r;
-        let gi = self.0.dw_dr::<D>(r, hi) * inv_r;
-        let gj = self.0.dw_dr::<D>(r, hj) * inv_r;
+        let (si, sj) = (self.scale[i], self.scale[j]);
+        let gi = si[1] * self.kernel.shape(r * si[0]).1 * inv_r;
+        let gj = sj[1] * self.kernel.shape(r * sj[0]).1 * inv_r;
         (dx * gi, dx * gj)
     }
 }

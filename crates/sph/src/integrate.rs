@@ -6,16 +6,18 @@ use std::fmt;
 use crate::config::{ConfigError, GradientKind, LimiterKind, SchemeKind, SolverConfig};
 use crate::diagnostics::Totals;
 use crate::domain::{Domain, Vector};
-use crate::gradient::{IaGradient, KernelGradient, Moments, PairGradient, TauWeights, moments};
+use crate::gradient::{
+    IaGradient, KernelGradient, Moments, PairGradient, TauWeights, kernel_scale, moments,
+};
 use crate::kernel::{Kernel, QuinticSpline, ball_factor};
 use crate::limiter::{FirstOrder, Minmod, Superbee, VanAlbada, VanLeer};
 use crate::neighbours::{CellGrid, NeighbourList, build_lists};
 use crate::particles::{Particles, Snapshot};
 use crate::scheme::disph::Disph;
-use crate::scheme::gsph::Gsph;
+use crate::scheme::gsph::{Gsph, PairStar, pair_states};
 use crate::scheme::ssph::Ssph;
 use crate::scheme::{Force, PairInput, Scheme, Viscosity, viscosity};
-use crate::smoothing::{Density, HStatus, Near, gather, solve_h};
+use crate::smoothing::{Density, HStatus, Near, OMEGA_MIN, gather, solve_h};
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
@@ -179,6 +181,10 @@ pub struct Simulation<const D: usize> {
     disph_gamma: Vec<f64>,
     balsara: Vec<f64>,
     moments: Vec<Moments<D>>,
+    /// Per-particle kernel-gradient factors of the current h (see `kernel_scale`).
+    kscale: Vec<[f64; 2]>,
+    /// GSPH Riemann solutions, one per interacting pair, aligned with the neighbour list.
+    pair_star: Vec<PairStar>,
     force: Vec<Force<D>>,
     dens: Vec<DensityOut>,
     search: Vec<f64>,
@@ -249,6 +255,8 @@ impl<const D: usize> Simulation<D> {
             disph_gamma: vec![0.0; n],
             balsara: vec![1.0; n],
             moments: Vec::new(),
+            kscale: vec![[0.0; 2]; n],
+            pair_star: Vec::new(),
             force: Vec::with_capacity(n),
             dens: Vec::with_capacity(n),
             search: vec![0.0; n],
@@ -664,6 +672,10 @@ impl<const D: usize> Simulation<D> {
             beta: self.cfg.beta,
         };
         let beta = self.cfg.beta;
+        for (s, &h) in self.kscale.iter_mut().zip(&self.h) {
+            *s = kernel_scale::<_, D>(&self.kernel, h);
+        }
+        let kscale = &self.kscale;
         let (pool, out, kernel) = (&self.pool, &mut self.force, self.kernel);
         // one match per pass; each arm runs a loop monomorphised for its combination
         let ia = self.cfg.gradient != GradientKind::Std;
@@ -676,33 +688,33 @@ impl<const D: usize> Simulation<D> {
                     };
                     gather_forces(pool, &inp, &$scheme, &grad, out)
                 } else {
-                    gather_forces(pool, &inp, &$scheme, &KernelGradient(kernel), out)
+                    let grad = KernelGradient {
+                        kernel,
+                        scale: kscale,
+                    };
+                    gather_forces(pool, &inp, &$scheme, &grad, out)
                 }
             };
+        }
+        let star = &mut self.pair_star;
+        macro_rules! gsph {
+            ($limiter:expr) => {{
+                pair_states(pool, &inp, &$limiter, star);
+                with_gradient!(Gsph {
+                    limiter: $limiter,
+                    beta,
+                    star,
+                })
+            }};
         }
         match (self.cfg.scheme, self.cfg.effective_limiter()) {
             (SchemeKind::Ssph, _) => with_gradient!(Ssph { visc }),
             (SchemeKind::Disph, _) => with_gradient!(Disph { visc }),
-            (SchemeKind::Gsph, Some(LimiterKind::None)) => with_gradient!(Gsph {
-                limiter: FirstOrder,
-                beta
-            }),
-            (SchemeKind::Gsph, Some(LimiterKind::Minmod)) => with_gradient!(Gsph {
-                limiter: Minmod,
-                beta
-            }),
-            (SchemeKind::Gsph, Some(LimiterKind::VanAlbada)) => with_gradient!(Gsph {
-                limiter: VanAlbada,
-                beta
-            }),
-            (SchemeKind::Gsph, Some(LimiterKind::VanLeer) | None) => with_gradient!(Gsph {
-                limiter: VanLeer,
-                beta
-            }),
-            (SchemeKind::Gsph, Some(LimiterKind::Superbee)) => with_gradient!(Gsph {
-                limiter: Superbee,
-                beta
-            }),
+            (SchemeKind::Gsph, Some(LimiterKind::None)) => gsph!(FirstOrder),
+            (SchemeKind::Gsph, Some(LimiterKind::Minmod)) => gsph!(Minmod),
+            (SchemeKind::Gsph, Some(LimiterKind::VanAlbada)) => gsph!(VanAlbada),
+            (SchemeKind::Gsph, Some(LimiterKind::VanLeer) | None) => gsph!(VanLeer),
+            (SchemeKind::Gsph, Some(LimiterKind::Superbee)) => gsph!(Superbee),
         }
         for f in &self.force {
             self.counters.pairs += f.pairs as u64;
@@ -802,7 +814,8 @@ fn disph_sums<K: Kernel, const D: usize>(
         rho,
         f: 1.0,
         q,
-        disph_gamma: k * dq / (1.0 + k * d.drho_dh),
+        // the same Omega floor as Density::gradh for near-empty supports
+        disph_gamma: k * dq / (1.0 + k * d.drho_dh).max(OMEGA_MIN),
     }
 }
 
@@ -883,25 +896,42 @@ mod tests {
             lim(&inp, &mut out);
             out
         };
-        let grad = KernelGradient(QuinticSpline);
+        let scale: Vec<[f64; 2]> = sim
+            .h
+            .iter()
+            .map(|&h| kernel_scale::<_, 2>(&QuinticSpline, h))
+            .collect();
+        let grad = KernelGradient {
+            kernel: QuinticSpline,
+            scale: &scale,
+        };
         let first = run(&sim, &|inp, out| {
+            let mut star = Vec::new();
+            pair_states(&sim.pool, inp, &FirstOrder, &mut star);
             let s = Gsph {
                 limiter: FirstOrder,
                 beta: 3.0,
+                star: &star,
             };
             gather_forces(&sim.pool, inp, &s, &grad, out)
         });
         let zero = run(&sim, &|inp, out| {
+            let mut star = Vec::new();
+            pair_states(&sim.pool, inp, &ZeroSlope, &mut star);
             let s = Gsph {
                 limiter: ZeroSlope,
                 beta: 3.0,
+                star: &star,
             };
             gather_forces(&sim.pool, inp, &s, &grad, out)
         });
         let minmod = run(&sim, &|inp, out| {
+            let mut star = Vec::new();
+            pair_states(&sim.pool, inp, &Minmod, &mut star);
             let s = Gsph {
                 limiter: Minmod,
                 beta: 3.0,
+                star: &star,
             };
             gather_forces(&sim.pool, inp, &s, &grad, out)
         });

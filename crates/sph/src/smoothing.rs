@@ -4,6 +4,9 @@ use crate::domain::{Domain, Vector};
 use crate::kernel::{Kernel, ball_factor};
 use crate::neighbours::NeighbourList;
 
+/// Floor of the grad-h Omega = 1/f (see [`Density::gradh`]).
+pub const OMEGA_MIN: f64 = 0.2;
+
 /// Outcome of one particle's h iteration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum HStatus {
@@ -28,8 +31,12 @@ pub struct Density {
 
 impl Density {
     /// Grad-h factor f = [1 + h/(d rho) d rho/dh]^-1 (Springel & Hernquist 2002, with 3 -> d).
+    ///
+    /// When the support is nearly empty (the last neighbour sits at q ~ 1, where the quintic's
+    /// slope vanishes) rho h^d is flat in h and f diverges; Omega = 1/f is then floored at
+    /// [`OMEGA_MIN`]. On lattices and across 4:1 density steps Omega stays within [0.8, 1.1].
     pub fn gradh<const D: usize>(&self) -> f64 {
-        1.0 / (1.0 + self.h / (D as f64 * self.rho) * self.drho_dh)
+        1.0 / (1.0 + self.h / (D as f64 * self.rho) * self.drho_dh).max(OMEGA_MIN)
     }
 }
 
@@ -101,18 +108,20 @@ pub fn solve_h<K: Kernel, const D: usize>(
         let n = kernel.norm::<D>(h);
         (n * sw, -n / h * (D as f64 * sw + sqdw))
     };
-    let (g_hi, _, _, _) = eval(search);
-    if g_hi < 0.0 {
+    // The bracket's upper end is only evaluated if an iterate tries to leave [0, search):
+    // a root found inside is the root, since g is monotone.
+    let beyond = |g_hi: f64| {
         // rho h^d grows at most like h^d beyond the search radius: a safe first step out.
         let grow = ((target / (g_hi + target).max(1e-300 * target)).powf(1.0 / D as f64)).max(1.26);
-        return Density {
+        Density {
             h: search,
             rho: 0.0,
             drho_dh: 0.0,
             iterations: 0,
             status: HStatus::NeedsRadius(search * grow.min(4.0)),
-        };
-    }
+        }
+    };
+    let mut hi_checked = false;
     let (mut lo, mut hi) = (0.0, search);
     let mut h = if h_guess > 0.0 && h_guess < search {
         h_guess
@@ -125,8 +134,16 @@ pub fn solve_h<K: Kernel, const D: usize>(
             lo = h;
         } else {
             hi = h;
+            hi_checked = true;
         }
         let mut next = h - g / dg;
+        if !hi_checked && !(next < hi) {
+            let g_hi = eval(search).0;
+            if g_hi < 0.0 {
+                return beyond(g_hi);
+            }
+            hi_checked = true;
+        }
         if !(next > lo && next < hi && next.is_finite()) {
             next = 0.5 * (lo + hi);
         }

@@ -85,7 +85,8 @@ fn check_set<const D: usize>(set: (Particles<D>, Domain<D>), cfg: &SolverConfig)
     let (p, domain) = set;
     let n = p.len();
     let (v, m) = (p.v.clone(), p.m.clone());
-    let sim = Simulation::new(p, domain, 5.0 / 3.0, cfg).expect("valid set-up");
+    let what = format!("D={D} {} {} {:?}", cfg.scheme, cfg.gradient, cfg.limiter);
+    let sim = Simulation::new(p, domain, 5.0 / 3.0, cfg).unwrap_or_else(|e| panic!("{what}: {e}"));
     let (a, dudt) = sim.rates();
     let mut mom = Vector::<D>::zeros();
     let mut mom_scale = 0.0;

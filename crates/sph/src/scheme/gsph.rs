@@ -10,100 +10,198 @@
 //! Every pair term is bitwise antisymmetric: the reconstruction, the limiters and the
 //! Riemann solver all map (i, j) to (j, i) by exact negations.
 
-use super::{Force, PairInput, Scheme, for_pairs};
+use rayon::prelude::*;
+
+use super::{Force, PairInput, Scheme};
 use crate::gradient::PairGradient;
 use crate::limiter::{Limiter, reconstruct};
 use crate::riemann::{Primitive, star_pu};
 
+/// Riemann solution of one pair seen from its lower-index particle i (e from j to i):
+/// p* and the contact velocity along e. From j's side it is (p*, -u*).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairStar {
+    pub p: f64,
+    pub u: f64,
+    /// The reconstruction went non-positive and the pair was done first order.
+    pub first_order: bool,
+}
+
 #[derive(Clone, Copy, Debug)]
-pub struct Gsph<L> {
+pub struct Gsph<'a, L> {
     pub limiter: L,
     /// Signal-velocity coefficient of the timestep estimate.
     pub beta: f64,
+    /// Star states aligned with the neighbour list (filled by [`pair_states`] for i < j).
+    pub star: &'a [PairStar],
 }
 
-impl<L: Limiter, const D: usize> Scheme<D> for Gsph<L> {
+/// Reconstructed states and the exact Riemann solution of the pair (i, j), in i's frame.
+#[inline(always)]
+fn solve_pair<L: Limiter, const D: usize>(
+    lim: &L,
+    inp: &PairInput<'_, D>,
+    i: usize,
+    j: usize,
+    dx: &crate::domain::Vector<D>,
+    r: f64,
+) -> PairStar {
+    let e = dx / r;
+    let (ci, cj) = (inp.c[i], inp.c[j]);
+    // right state = i, left state = j (e points from j to i)
+    let mut right = Primitive {
+        rho: inp.rho[i],
+        u: inp.v[i].dot(&e),
+        p: inp.p[i],
+    };
+    let mut left = Primitive {
+        rho: inp.rho[j],
+        u: inp.v[j].dot(&e),
+        p: inp.p[j],
+    };
+    let mut first_order = false;
+    if L::SECOND_ORDER {
+        let (mi, mj) = (&inp.moments[i], &inp.moments[j]);
+        let di = (0.5 * (1.0 - ci * inp.dt / r)).clamp(0.0, 0.5);
+        let dj = (0.5 * (1.0 - cj * inp.dt / r)).clamp(0.0, 0.5);
+        let (rho_r, rho_l) = reconstruct(
+            lim,
+            right.rho,
+            left.rho,
+            dx.dot(&mi.grad_rho),
+            dx.dot(&mj.grad_rho),
+            di,
+            dj,
+        );
+        let (p_r, p_l) = reconstruct(
+            lim,
+            right.p,
+            left.p,
+            dx.dot(&mi.grad_p),
+            dx.dot(&mj.grad_p),
+            di,
+            dj,
+        );
+        let (u_r, u_l) = reconstruct(
+            lim,
+            right.u,
+            left.u,
+            e.dot(&(mi.grad_v * dx)),
+            e.dot(&(mj.grad_v * dx)),
+            di,
+            dj,
+        );
+        if rho_r > 0.0 && rho_l > 0.0 && p_r > 0.0 && p_l > 0.0 {
+            right = Primitive {
+                rho: rho_r,
+                u: u_r,
+                p: p_r,
+            };
+            left = Primitive {
+                rho: rho_l,
+                u: u_l,
+                p: p_l,
+            };
+        } else {
+            first_order = true;
+        }
+    }
+    // the same sound-speed formula on both paths keeps first order bitwise identical
+    let gamma = inp.gamma;
+    let c_r = (gamma * right.p / right.rho).sqrt();
+    let c_l = (gamma * left.p / left.rho).sqrt();
+    let (p, u) = star_pu(left, c_l, right, c_r, gamma);
+    PairStar { p, u, first_order }
+}
+
+/// Solve every interacting pair once, from its lower-index particle, into `out` (aligned with
+/// the neighbour list entries; entries with j < i are left untouched and never read).
+pub fn pair_states<L: Limiter, const D: usize>(
+    pool: &rayon::ThreadPool,
+    inp: &PairInput<'_, D>,
+    lim: &L,
+    out: &mut Vec<PairStar>,
+) {
+    let list = inp.list;
+    out.resize(list.pairs(), PairStar::default());
+    // disjoint per-particle slices of the flat array, filled in parallel
+    let mut slices: Vec<&mut [PairStar]> = Vec::with_capacity(list.len());
+    let mut rest = &mut out[..];
+    for i in 0..list.len() {
+        let (head, tail) = rest.split_at_mut(list.of(i).len());
+        slices.push(head);
+        rest = tail;
+    }
+    pool.install(|| {
+        slices
+            .into_par_iter()
+            .with_min_len(128)
+            .enumerate()
+            .for_each(|(i, dst)| {
+                let (xi, hi) = (inp.x[i], inp.h[i]);
+                for (k, &j) in list.of(i).iter().enumerate() {
+                    let j = j as usize;
+                    if j < i {
+                        continue;
+                    }
+                    let dx = inp.domain.separation(&xi, &inp.x[j]);
+                    let r = dx.norm();
+                    if r < hi.max(inp.h[j]) && r > 0.0 {
+                        dst[k] = solve_pair(lim, inp, i, j, &dx, r);
+                    }
+                }
+            });
+    });
+}
+
+impl<L: Limiter, const D: usize> Scheme<D> for Gsph<'_, L> {
     #[inline]
     fn force<G: PairGradient<D>>(&self, inp: &PairInput<'_, D>, grad: &G, i: usize) -> Force<D> {
-        let (vi, hi, rhoi, pi, ci) = (inp.v[i], inp.h[i], inp.rho[i], inp.p[i], inp.c[i]);
-        let gamma = inp.gamma;
+        let (vi, hi, rhoi, ci) = (inp.v[i], inp.h[i], inp.rho[i], inp.c[i]);
         let fi = inp.f[i] / (rhoi * rhoi);
         let mut acc = Force::<D>::at_rest(ci);
         let mut work = 0.0;
-        for_pairs(inp, i, |j, dx, r| {
-            if r == 0.0 {
-                return; // no axis for the Riemann problem; the kernel gradient vanishes too
+        let base = inp.list.offsets[i];
+        for (k, &j) in inp.list.of(i).iter().enumerate() {
+            let j = j as usize;
+            let dx = inp.domain.separation(&inp.x[i], &inp.x[j]);
+            let r = dx.norm();
+            if !(r < hi.max(inp.h[j]) && r > 0.0) {
+                continue; // r = 0: no axis for the Riemann problem, and no kernel gradient
             }
             acc.pairs += 1;
+            let star = if i < j {
+                let s = self.star[base + k];
+                acc.first_order_pairs += s.first_order as u32;
+                s
+            } else {
+                // the pair was solved from j's side, where e is reversed; lists are sorted
+                let at = inp
+                    .list
+                    .of(j)
+                    .binary_search(&(i as u32))
+                    .expect("symmetric lists");
+                let s = self.star[inp.list.offsets[j] + at];
+                PairStar {
+                    p: s.p,
+                    u: -s.u,
+                    first_order: s.first_order,
+                }
+            };
             let (gi, gj) = grad.pair(i, j, &dx, r, hi, inp.h[j]);
             let e = dx / r;
-            let (vj, rhoj, pj, cj) = (inp.v[j], inp.rho[j], inp.p[j], inp.c[j]);
-            // right state = i, left state = j (e points from j to i)
-            let mut right = Primitive {
-                rho: rhoi,
-                u: vi.dot(&e),
-                p: pi,
-            };
-            let mut left = Primitive {
-                rho: rhoj,
-                u: vj.dot(&e),
-                p: pj,
-            };
-            if L::SECOND_ORDER {
-                let (mi, mj) = (&inp.moments[i], &inp.moments[j]);
-                let di = (0.5 * (1.0 - ci * inp.dt / r)).clamp(0.0, 0.5);
-                let dj = (0.5 * (1.0 - cj * inp.dt / r)).clamp(0.0, 0.5);
-                let lim = &self.limiter;
-                let (rho_r, rho_l) = reconstruct(
-                    lim,
-                    rhoi,
-                    rhoj,
-                    dx.dot(&mi.grad_rho),
-                    dx.dot(&mj.grad_rho),
-                    di,
-                    dj,
-                );
-                let (p_r, p_l) =
-                    reconstruct(lim, pi, pj, dx.dot(&mi.grad_p), dx.dot(&mj.grad_p), di, dj);
-                let (u_r, u_l) = reconstruct(
-                    lim,
-                    right.u,
-                    left.u,
-                    e.dot(&(mi.grad_v * dx)),
-                    e.dot(&(mj.grad_v * dx)),
-                    di,
-                    dj,
-                );
-                if rho_r > 0.0 && rho_l > 0.0 && p_r > 0.0 && p_l > 0.0 {
-                    right = Primitive {
-                        rho: rho_r,
-                        u: u_r,
-                        p: p_r,
-                    };
-                    left = Primitive {
-                        rho: rho_l,
-                        u: u_l,
-                        p: p_l,
-                    };
-                } else {
-                    acc.first_order_pairs += 1;
-                }
-            }
-            // the same sound-speed formula on both paths keeps first order bitwise identical
-            let c_r = (gamma * right.p / right.rho).sqrt();
-            let c_l = (gamma * left.p / left.rho).sqrt();
-            let (p_star, u_star) = star_pu(left, c_l, right, c_r, gamma);
+            let (vj, rhoj, cj) = (inp.v[j], inp.rho[j], inp.c[j]);
             let g = gi * fi + gj * (inp.f[j] / (rhoj * rhoj));
             let vbar = (vi + vj) * 0.5;
-            let v_star = e * u_star + vbar - e * vbar.dot(&e);
-            let mp = inp.m[j] * p_star;
+            let v_star = e * star.u + vbar - e * vbar.dot(&e);
+            let mp = inp.m[j] * star.p;
             acc.a -= g * mp;
             work -= mp * g.dot(&(v_star - vi));
             if r < hi {
                 let w = (vi - vj).dot(&e);
                 acc.vsig = acc.vsig.max(ci + cj - self.beta * w);
             }
-        });
+        }
         acc.dudt = work;
         acc
     }
