@@ -42,6 +42,17 @@ enum Cmd {
         /// GSPH MUSCL limiter: none (first order), minmod, van-albada, van-leer (default), superbee.
         #[arg(long)]
         limiter: Option<String>,
+        /// Keep the grad-h factors f_i, f_j under an IA gradient (the seed slides' SSPH + IA
+        /// equation of motion); off by default, since they spoil i-IA's exact heating.
+        #[arg(long)]
+        ia_gradh: bool,
+        /// GSPH: include grad-h (Omega) factors in the pair terms.
+        #[arg(long)]
+        gsph_gradh: bool,
+        /// IA: condition number of tau above which a particle uses the kernel gradient
+        /// (default 1e3).
+        #[arg(long)]
+        kappa_max: Option<f64>,
         /// Resolution parameter; its meaning per problem is listed below. Default: the problem's.
         #[arg(long, allow_negative_numbers = true)]
         n: Option<i64>,
@@ -109,6 +120,9 @@ fn main() -> ExitCode {
             scheme,
             gradient,
             limiter,
+            ia_gradh,
+            gsph_gradh,
+            kappa_max,
             n,
             t_end,
             threads,
@@ -120,6 +134,9 @@ fn main() -> ExitCode {
                 scheme: scheme.parse::<SchemeKind>()?,
                 gradient: gradient.parse::<GradientKind>()?,
                 limiter: limiter.map(|l| l.parse::<LimiterKind>()).transpose()?,
+                ia_gradh,
+                gsph_gradh,
+                kappa_max,
                 t_end,
                 threads,
                 progress: true,

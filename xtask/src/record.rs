@@ -20,6 +20,15 @@ pub struct RunSpec {
     pub n: usize,
     pub t_end: f64,
     pub dimension: usize,
+    /// Grad-h factors kept under an IA gradient (`--ia-gradh`).
+    #[serde(default)]
+    pub ia_gradh: bool,
+    /// GSPH grad-h (Omega) factors (`--gsph-gradh`).
+    #[serde(default)]
+    pub gsph_gradh: bool,
+    /// IA condition-number limit above which a particle uses the kernel gradient.
+    #[serde(default)]
+    pub kappa_max: f64,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -46,6 +55,10 @@ pub struct RunRecord {
     pub particle_updates_per_second_per_core: f64,
     /// Ordered pair interactions (i, j) of the force passes per wall second.
     pub pair_interactions_per_second: f64,
+    /// Work and fallback counters: pair interactions, h iterations, neighbour re-searches,
+    /// IA particles (summed over evaluations) and evaluations that fell back to the kernel
+    /// gradient, GSPH pairs done first order because reconstruction went non-positive.
+    pub counters: sph::Counters,
     /// Relative change of total energy between t = 0 and the end.
     pub energy_drift: f64,
     pub crate_version: String,

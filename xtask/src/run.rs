@@ -20,6 +20,12 @@ pub struct RunOptions {
     pub gradient: GradientKind,
     /// GSPH limiter (None: the default, van Leer); must be None for other schemes.
     pub limiter: Option<LimiterKind>,
+    /// Keep grad-h factors under IA gradients.
+    pub ia_gradh: bool,
+    /// GSPH grad-h (Omega) factors.
+    pub gsph_gradh: bool,
+    /// IA condition-number limit (None: the solver default).
+    pub kappa_max: Option<f64>,
     pub n: usize,
     pub t_end: Option<f64>,
     pub threads: usize,
@@ -58,8 +64,14 @@ fn run_dim<const D: usize>(
         scheme: opts.scheme,
         gradient: opts.gradient,
         limiter: opts.limiter,
+        ia_gradh: opts.ia_gradh,
+        gsph_gradh: opts.gsph_gradh,
         threads: opts.threads,
         ..Default::default()
+    };
+    let cfg = SolverConfig {
+        kappa_max: opts.kappa_max.unwrap_or(cfg.kappa_max),
+        ..cfg
     };
     cfg.validate(D)?;
     let spec = RunSpec {
@@ -71,6 +83,9 @@ fn run_dim<const D: usize>(
         n: opts.n,
         t_end,
         dimension: D,
+        ia_gradh: cfg.ia_gradh,
+        gsph_gradh: cfg.gsph_gradh,
+        kappa_max: cfg.kappa_max,
     };
     if let Some(dir) = out {
         std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| {
@@ -132,6 +147,7 @@ fn run_dim<const D: usize>(
         particle_updates_per_second_per_core: particles as f64 * sim.steps() as f64
             / (wall * threads as f64),
         pair_interactions_per_second: c.pairs as f64 / wall,
+        counters: c,
         energy_drift: (end_totals.energy - start_totals.energy) / start_totals.energy,
         crate_version: env!("CARGO_PKG_VERSION").into(),
         git_commit: git_commit(),

@@ -129,7 +129,7 @@ pub struct Status {
 }
 
 /// Work counters of a run.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Counters {
     /// Force evaluations (one per step, plus the initial one).
     pub evaluations: u64,
