@@ -1,7 +1,7 @@
 //! The same problem run with 1 and 2 threads gives bit-identical snapshots, for every scheme.
 
-use problems::shock_tube::ShockTube;
 use problems::Problem;
+use problems::shock_tube::ShockTube;
 use sph::{LimiterKind, SchemeKind, Simulation, SolverConfig};
 
 fn run(threads: usize, scheme: SchemeKind) -> sph::Snapshot<1> {
