@@ -61,6 +61,9 @@ pub struct RunRecord {
     pub counters: sph::Counters,
     /// Relative change of total energy between t = 0 and the end.
     pub energy_drift: f64,
+    /// Conserved totals at t = 0 and at the end (mass, momentum, angular momentum, energy).
+    pub totals_start: sph::Totals,
+    pub totals_end: sph::Totals,
     pub crate_version: String,
     pub git_commit: String,
     /// Snapshot paths relative to the run directory, in time order.

@@ -149,6 +149,8 @@ fn run_dim<const D: usize>(
         pair_interactions_per_second: c.pairs as f64 / wall,
         counters: c,
         energy_drift: (end_totals.energy - start_totals.energy) / start_totals.energy,
+        totals_start: start_totals,
+        totals_end: end_totals,
         crate_version: env!("CARGO_PKG_VERSION").into(),
         git_commit: git_commit(),
         snapshots,

@@ -3,7 +3,7 @@
 use crate::domain::Vector;
 use crate::integrate::cross3;
 
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Totals {
     pub mass: f64,
     /// Linear momentum (components beyond the dimension are zero).
