@@ -672,6 +672,9 @@ fn print_table(rows: &[&Row]) {
         match &r.outcome {
             Outcome::Done(rec) => {
                 line += &format!(" {:>7} {:>9.2}", rec.steps, rec.wall_seconds);
+                if let Some(f) = &rec.failure {
+                    line += &format!("  t = {:.4e}, step {}: {}", f.t, f.step, f.reason);
+                }
             }
             Outcome::Error(msg) => {
                 line += &format!(" {:>7} {:>9}  {msg}", "-", "-");
