@@ -9,13 +9,8 @@ fn lattice<const D: usize>(per_axis: usize) -> (Particles<D>, Domain<D>) {
     let n = per_axis.pow(D as u32);
     let dx = 1.0 / per_axis as f64;
     let mut p = Particles::default();
-    let mut seed = 12345u64;
-    let mut rnd = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut rng = sph::rng::Lcg(12345);
+    let mut rnd = || rng.next_f64() - 0.5;
     for k in 0..n {
         let mut x = Vector::<D>::zeros();
         let mut rest = k;

@@ -850,16 +850,52 @@ mod tests {
         }
     }
 
+    /// GSPH forces of the simulation's current state with limiter `lim` (kernel gradient).
+    fn gsph_forces<L: crate::limiter::Limiter>(sim: &Simulation<2>, lim: L) -> Vec<Force<2>> {
+        let inp = PairInput {
+            x: &sim.x,
+            v: &sim.vp,
+            m: &sim.m,
+            u: &sim.up,
+            h: &sim.h,
+            rho: &sim.rho,
+            p: &sim.p,
+            c: &sim.c,
+            f: &sim.f,
+            disph_gamma: &sim.disph_gamma,
+            balsara: &sim.balsara,
+            moments: &sim.moments,
+            list: &sim.list,
+            domain: &sim.domain,
+            gamma: sim.gamma,
+            dt: sim.dt_last,
+        };
+        let scale: Vec<[f64; 2]> = sim
+            .h
+            .iter()
+            .map(|&h| kernel_scale::<_, 2>(&QuinticSpline, h))
+            .collect();
+        let grad = KernelGradient {
+            kernel: QuinticSpline,
+            scale: &scale,
+        };
+        let mut star = Vec::new();
+        pair_states(&sim.pool, &inp, &lim, &mut star);
+        let scheme = Gsph {
+            limiter: lim,
+            beta: 3.0,
+            star: &star,
+        };
+        let mut out = Vec::new();
+        gather_forces(&sim.pool, &inp, &scheme, &grad, &mut out);
+        out
+    }
+
     #[test]
     fn second_order_path_with_zero_slopes_is_first_order_gsph() {
         let mut p = Particles::<2>::default();
-        let mut s = 7u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::rng::Lcg(7);
+        let mut rnd = || rng.next_f64();
         for _ in 0..400 {
             let x = Vector::<2>::new(rnd(), rnd());
             let v = Vector::<2>::new(rnd() - 0.5, rnd() - 0.5);
@@ -873,68 +909,11 @@ mod tests {
         };
         let mut sim = Simulation::new(p, domain, 1.4, &cfg).unwrap();
         sim.dt_last = 1e-3;
-        let run = |sim: &Simulation<2>, lim: &dyn Fn(&PairInput<'_, 2>, &mut Vec<Force<2>>)| {
-            let inp = PairInput {
-                x: &sim.x,
-                v: &sim.vp,
-                m: &sim.m,
-                u: &sim.up,
-                h: &sim.h,
-                rho: &sim.rho,
-                p: &sim.p,
-                c: &sim.c,
-                f: &sim.f,
-                disph_gamma: &sim.disph_gamma,
-                balsara: &sim.balsara,
-                moments: &sim.moments,
-                list: &sim.list,
-                domain: &sim.domain,
-                gamma: sim.gamma,
-                dt: sim.dt_last,
-            };
-            let mut out = Vec::new();
-            lim(&inp, &mut out);
-            out
-        };
-        let scale: Vec<[f64; 2]> = sim
-            .h
-            .iter()
-            .map(|&h| kernel_scale::<_, 2>(&QuinticSpline, h))
-            .collect();
-        let grad = KernelGradient {
-            kernel: QuinticSpline,
-            scale: &scale,
-        };
-        let first = run(&sim, &|inp, out| {
-            let mut star = Vec::new();
-            pair_states(&sim.pool, inp, &FirstOrder, &mut star);
-            let s = Gsph {
-                limiter: FirstOrder,
-                beta: 3.0,
-                star: &star,
-            };
-            gather_forces(&sim.pool, inp, &s, &grad, out)
-        });
-        let zero = run(&sim, &|inp, out| {
-            let mut star = Vec::new();
-            pair_states(&sim.pool, inp, &ZeroSlope, &mut star);
-            let s = Gsph {
-                limiter: ZeroSlope,
-                beta: 3.0,
-                star: &star,
-            };
-            gather_forces(&sim.pool, inp, &s, &grad, out)
-        });
-        let minmod = run(&sim, &|inp, out| {
-            let mut star = Vec::new();
-            pair_states(&sim.pool, inp, &Minmod, &mut star);
-            let s = Gsph {
-                limiter: Minmod,
-                beta: 3.0,
-                star: &star,
-            };
-            gather_forces(&sim.pool, inp, &s, &grad, out)
-        });
+        let (first, zero, minmod) = (
+            gsph_forces(&sim, FirstOrder),
+            gsph_forces(&sim, ZeroSlope),
+            gsph_forces(&sim, Minmod),
+        );
         let mut differs = false;
         for i in 0..first.len() {
             assert_eq!(first[i].a, zero[i].a);

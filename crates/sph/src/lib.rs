@@ -17,6 +17,7 @@ pub mod limiter;
 pub mod neighbours;
 pub mod particles;
 pub mod riemann;
+pub mod rng;
 pub mod scheme;
 pub mod smoothing;
 

@@ -1,20 +1,9 @@
 //! Per force evaluation, the pairwise schemes conserve momentum and total energy to round-off.
 
+use sph::rng::Lcg;
 use sph::{
     Domain, GradientKind, LimiterKind, Particles, SchemeKind, Simulation, SolverConfig, Vector,
 };
-
-/// Deterministic uniform numbers in [0, 1).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 /// Random positions in a periodic unit box, random velocities, energies and masses
 /// (masses vary by 2x so that pair symmetry is not an accident of equal masses).
@@ -22,13 +11,13 @@ fn random_set<const D: usize>(n: usize, seed: u64) -> (Particles<D>, Domain<D>) 
     let mut rng = Lcg(seed);
     let mut p = Particles::default();
     for _ in 0..n {
-        let x = Vector::<D>::from_fn(|_, _| rng.next());
-        let v = Vector::<D>::from_fn(|_, _| rng.next() - 0.5);
+        let x = Vector::<D>::from_fn(|_, _| rng.next_f64());
+        let v = Vector::<D>::from_fn(|_, _| rng.next_f64() - 0.5);
         p.push(
             x,
             v,
-            (1.0 + rng.next()) / n as f64,
-            0.5 + rng.next(),
+            (1.0 + rng.next_f64()) / n as f64,
+            0.5 + rng.next_f64(),
             0.0,
             0,
         );

@@ -5,31 +5,21 @@
 use sph::gradient::{Matrix, TauWeights, moments};
 use sph::kernel::QuinticSpline;
 use sph::neighbours::brute_force;
+use sph::rng::Lcg;
 use sph::smoothing::gather;
 use sph::{
     Domain, GradientKind, LimiterKind, Particles, SchemeKind, Simulation, SolverConfig, Vector,
 };
-
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 #[test]
 fn ia_gradient_of_a_linear_field_is_exact_on_random_points() {
     let mut rng = Lcg(11);
     let n = 400;
     let x: Vec<Vector<2>> = (0..n)
-        .map(|_| Vector::<2>::new(rng.next(), rng.next()))
+        .map(|_| Vector::<2>::new(rng.next_f64(), rng.next_f64()))
         .collect();
-    let m: Vec<f64> = (0..n).map(|_| 1.0 + rng.next()).collect();
-    let rho: Vec<f64> = (0..n).map(|_| 0.5 + rng.next()).collect();
+    let m: Vec<f64> = (0..n).map(|_| 1.0 + rng.next_f64()).collect();
+    let rho: Vec<f64> = (0..n).map(|_| 0.5 + rng.next_f64()).collect();
     let a = Vector::<2>::new(0.7, -1.3);
     let g = Matrix::<2>::new(0.3, -0.8, 1.1, 0.2);
     // linear fields: p = 2 + a.x, v = G x; rho is random (it only enters the weights)
@@ -197,11 +187,11 @@ fn gsph_energy_equation_is_frame_independent() {
                 let mut p = Particles::<2>::default();
                 for k in 0..500 {
                     let x = Vector::<2>::new(
-                        rng.next(),
-                        rng.next() * if k % 3 == 0 { 0.5 } else { 1.0 },
+                        rng.next_f64(),
+                        rng.next_f64() * if k % 3 == 0 { 0.5 } else { 1.0 },
                     );
-                    let v = Vector::<2>::new(rng.next() - 0.5, rng.next() - 0.5) + v0;
-                    p.push(x, v, 1.0 / 500.0, 1.0 + rng.next(), 0.0, 0);
+                    let v = Vector::<2>::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5) + v0;
+                    p.push(x, v, 1.0 / 500.0, 1.0 + rng.next_f64(), 0.0, 0);
                 }
                 let domain = Domain::periodic(Vector::<2>::zeros(), Vector::<2>::repeat(1.0));
                 let cfg = SolverConfig {
