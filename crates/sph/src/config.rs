@@ -1,6 +1,8 @@
 //! Solver configuration: a serde-friendly description, validated once into typed choices.
 
 use serde::{Deserialize, Serialize};
+
+use crate::kernel::{Kernel, QuinticSpline, ball_factor};
 use std::fmt;
 use thiserror::Error;
 
@@ -184,8 +186,18 @@ impl SolverConfig {
             value,
             need,
         };
-        if !(n.is_finite() && n >= 2.0) {
-            return Err(bad("neighbours", n, "a finite number >= 2"));
+        // the self term alone is A_d sigma_d w(0) neighbours' worth: fewer has no h solution
+        let min = ball_factor(dim) * QuinticSpline::sigma(dim) * QuinticSpline.shape(0.0).0;
+        if !(n.is_finite() && n > min) {
+            return Err(ConfigError::Invalid {
+                name: "neighbours",
+                value: n,
+                need: match dim {
+                    1 => "more than 3.3 (the self term's share in 1D)",
+                    2 => "more than 8.7 (the self term's share in 2D)",
+                    _ => "more than 19.8 (the self term's share in 3D)",
+                },
+            });
         }
         if !(self.cfl.is_finite() && self.cfl > 0.0 && self.cfl <= 1.0) {
             return Err(bad("cfl", self.cfl, "0 < cfl <= 1"));

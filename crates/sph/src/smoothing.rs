@@ -88,7 +88,8 @@ pub fn solve_h<K: Kernel, const D: usize>(
     let target = w_self * n_ngb / ball_factor(D) / sigma;
     let w0 = kernel.shape(0.0).0;
     // With W = sigma h^-d w(q): g(h) = rho h^d / sigma - target = sum_j w_j w(r_j/h) - target,
-    // increasing in h, with g(0+) < 0 because w(0) < N_ngb / (A_d sigma_d).
+    // increasing in h, with g(0+) < 0 because w(0) < N_ngb / (A_d sigma_d) (checked by
+    // SolverConfig::validate).
     // Returns g, dg/dh and the two sums rho and drho/dh need.
     let eval = |h: f64| {
         let inv_h = 1.0 / h;

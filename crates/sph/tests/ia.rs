@@ -227,3 +227,50 @@ fn gsph_energy_equation_is_frame_independent() {
         }
     }
 }
+
+/// Collinear particles in 2D make tau singular: every particle must fall back to the kernel
+/// gradient (counted), giving the standard-gradient forces, and nothing may go non-finite.
+#[test]
+fn singular_tau_falls_back_to_the_kernel_gradient() {
+    let mut rng = Lcg(9);
+    let mut p = Particles::<2>::default();
+    for k in 0..300 {
+        let x = Vector::<2>::new((k as f64 + 0.5 + 0.3 * (rng.next_f64() - 0.5)) / 300.0, 0.5);
+        let v = Vector::<2>::new(rng.next_f64() - 0.5, 0.0);
+        p.push(x, v, 1.0 / 300.0, 1.0 + rng.next_f64(), 0.0, 0);
+    }
+    let domain = Domain::new(
+        Vector::<2>::zeros(),
+        Vector::<2>::repeat(1.0),
+        [true, false],
+    );
+    // with ia_gradh the only difference left between IA and std is the fallback itself
+    let run = |gradient| {
+        let ia_gradh = gradient != GradientKind::Std;
+        let cfg = SolverConfig {
+            gradient,
+            ia_gradh,
+            neighbours: Some(12.0),
+            ..Default::default()
+        };
+        let sim = Simulation::new(p.clone(), domain, 1.4, &cfg).unwrap();
+        (sim.rates(), sim.counters())
+    };
+    let ((a_std, du_std), _) = run(GradientKind::Std);
+    for g in [GradientKind::JIa, GradientKind::IIa] {
+        let ((a, du), c) = run(g);
+        assert_eq!(
+            c.ia_fallback_particles, 300,
+            "{g}: every particle falls back"
+        );
+        assert_eq!(c.ia_fallback_steps, 1);
+        let scale = a_std.iter().map(|a| a.norm()).fold(0.0, f64::max);
+        for i in 0..a.len() {
+            assert!(
+                (a[i] - a_std[i]).norm() < 1e-12 * scale,
+                "{g}: particle {i}"
+            );
+            assert!((du[i] - du_std[i]).abs() < 1e-12 * scale);
+        }
+    }
+}
