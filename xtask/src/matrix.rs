@@ -707,6 +707,14 @@ mod tests {
     }
 
     fn record(c: &Case, metrics: &[(&str, f64)], failure: Option<FailureRecord>) -> RunRecord {
+        let totals = sph::Totals {
+            mass: 1.0,
+            momentum: [0.0; 3],
+            angular_momentum: [0.0; 3],
+            kinetic: 0.0,
+            internal: 1.0,
+            energy: 1.0,
+        };
         RunRecord {
             spec: RunSpec {
                 problem: c.problem.clone(),
@@ -717,6 +725,9 @@ mod tests {
                 n: c.n,
                 t_end: 0.2,
                 dimension: 1,
+                ia_gradh: false,
+                gsph_gradh: false,
+                kappa_max: 1e3,
             },
             status: if failure.is_some() { "failed" } else { "ok" }.into(),
             failure,
@@ -731,7 +742,10 @@ mod tests {
             threads: 1,
             particle_updates_per_second_per_core: 3.0e6,
             pair_interactions_per_second: 1.0e8,
+            counters: Default::default(),
             energy_drift: 1e-9,
+            totals_start: totals,
+            totals_end: totals,
             crate_version: "0.1.0".into(),
             git_commit: "unknown".into(),
             snapshots: vec![],
