@@ -22,7 +22,7 @@ fn run(threads: usize, scheme: SchemeKind) -> sph::Snapshot<1> {
 fn sod_snapshots_identical_for_one_and_two_threads() {
     for &scheme in SchemeKind::ALL {
         let (a, b) = (run(1, scheme), run(2, scheme));
-        assert!(a.len() > 0 && a.t == 0.05);
+        assert!(!a.is_empty() && a.t == 0.05);
         assert_eq!(a, b, "{scheme}: 1 and 2 threads differ");
     }
 }

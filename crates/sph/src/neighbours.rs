@@ -1,22 +1,33 @@
-//! Fixed-radius neighbour search on a uniform cell grid (dimension-generic, `D` = 1, 2, 3).
+//! Variable-radius neighbour search on a uniform cell grid (dimension-generic, `D` = 1, 2, 3).
 //!
 //! The relation is symmetric: `j` is a neighbour of `i` iff `j != i` and
 //! `|separation(x_i, x_j)| < max(radius_i, radius_j)`, with the minimum image on periodic axes
 //! (only the nearest image of a particle is ever considered).
 //!
-//! [`build_lists`] bins the particles into a [`CellGrid`] whose cell edge is at least the largest
-//! radius, so every neighbour lies in the 3^D block of cells around a particle's own cell. Lists
-//! are gathered independently per particle (in parallel over fixed chunks of particles, each chunk
-//! writing into its own reusable buffer), then concatenated in particle order, so the result does
-//! not depend on the number of threads. No heap allocation happens per particle; in the steady
-//! state (same particle count, step after step) the grid and the output reuse their buffers.
+//! [`build_lists`] bins the particles into a [`CellGrid`] and gathers each particle's list from
+//! the cells within its search reach, in one of two ways chosen per call from the radii:
+//! - *symmetric* (radii nearly uniform): the cell edge is the largest radius, every particle
+//!   visits the cells within the largest radius and keeps `j` if `d < max(r_i, r_j)`;
+//! - *directed* (largest radius more than 3 times the smallest): the cell edge follows a low
+//!   quantile of the radii, each particle visits only the cells within its own radius and keeps
+//!   `j` if `d < r_i`. The pairs with `r_i <= d < r_j` that `j` finds but `i` does not ("one-way"
+//!   pairs) are collected on the side, transposed with a counting sort in source order, and
+//!   merged into the lists of their targets. Both sides evaluate the same bits for `d` (the
+//!   minimum image is symmetric), so the two parts of a list are disjoint and their union is the
+//!   relation exactly.
+//!
+//! Per-particle gathers run in parallel over fixed chunks of particles, each chunk writing into
+//! its own reusable buffer; the sequential steps (prefix sums, transpose) run in particle order,
+//! so the result does not depend on the number of threads. No heap allocation happens per
+//! particle; in the steady state (same particle count, step after step) the grid and the output
+//! reuse their buffers.
 //!
 //! The lists equal [`brute_force`] exactly (same floating-point arithmetic per pair) for any
 //! input. For them to mean what SPH needs, the caller ensures (this module does not check):
 //! - radii are non-negative (a negative or NaN radius acts as 0);
 //! - on periodic axes, radii do not exceed [`Domain::max_periodic_radius`] (only the nearest
-//!   image of a particle is ever counted; with fewer than 3 cells on an axis every cell along it
-//!   is visited once);
+//!   image of a particle is ever counted; when a search reach covers a whole periodic axis
+//!   every cell along it is visited once);
 //! - on periodic axes, positions lie in `[lo, hi)` as kept by [`Domain::wrap`] (positions
 //!   outside still work, but disable the fast per-cell image shifts for that call).
 //!
@@ -38,6 +49,25 @@ const CELLS_PER_PARTICLE: usize = 4;
 const EDGE_SAFETY: f64 = 1e-6;
 /// Margin (in cell units) on the distance to a stencil cell before the cell is skipped.
 const GAP_SAFETY: f64 = 1e-6;
+/// Relative margin on a search reach (covers the rounding of `d^2` and of the square root that
+/// trims the axis-0 extent of a row of cells).
+const REACH_SAFETY: f64 = 1e-6;
+/// Radius ratio (largest over smallest) above which [`build_lists`] uses the directed search.
+/// Measured on smoothly stretched lattices (instruction and branch-miss counts), the directed
+/// search breaks even around a ratio of 1.5 in 1D, 2.5 in 2D and 2 in 3D (part of its cost:
+/// its cells no longer match the caller's cell ordering, so lists need sorting); 3 leaves a
+/// margin and keeps nearly uniform inputs on the symmetric search.
+const DIRECTED_RATIO: f64 = 3.0;
+/// Directed search: quantile of the positive radii that sets the cell edge ...
+const EDGE_QUANTILE: f64 = 0.1;
+/// ... times this factor, per dimension (measured: in 1D a row is one contiguous scan, so
+/// smaller cells just trim it closer; in 3D more cells per stencil cost more).
+const EDGE_FACTOR: [f64; 3] = [0.5, 1.0, 1.25];
+/// Directed search: up to this many cells per axis in reach, the cells are tabulated once per
+/// particle (else rows along axis 0 are trimmed to the reach one by one).
+const STENCIL: usize = 5;
+/// Largest number of radii sampled for that quantile.
+const QUANTILE_SAMPLE: usize = 256;
 
 /// CSR neighbour lists: neighbours of i are `indices[offsets[i]..offsets[i+1]]`, ascending index
 /// order, never i itself.
@@ -109,6 +139,14 @@ pub struct CellGrid<const D: usize> {
     rad2: Vec<f64>,
     /// One output buffer per chunk of particles (reused across calls).
     chunks: Vec<Slab>,
+    /// Scratch for the radius quantile.
+    select: Vec<f64>,
+    /// Transpose of the one-way pairs: sources giving particle j are
+    /// `one_way[one_way_start[j]..one_way_start[j + 1]]`, ascending.
+    one_way_start: Vec<usize>,
+    /// Counting-sort cursors of the transpose (scratch).
+    one_way_cursor: Vec<usize>,
+    one_way: Vec<u32>,
 }
 
 impl<const D: usize> Default for CellGrid<D> {
@@ -136,6 +174,10 @@ impl<const D: usize> CellGrid<D> {
             pos: Vec::new(),
             rad2: Vec::new(),
             chunks: Vec::new(),
+            select: Vec::new(),
+            one_way_start: Vec::new(),
+            one_way_cursor: Vec::new(),
+            one_way: Vec::new(),
         }
     }
 
@@ -144,7 +186,8 @@ impl<const D: usize> CellGrid<D> {
         self.dims
     }
 
-    /// Cell edge per axis of the last build (each `>= max_radius` unless the axis has one cell).
+    /// Cell edge per axis of the last build (after [`CellGrid::build`], each `>= max_radius`
+    /// unless the axis has one cell; [`build_lists`] may bin with smaller cells).
     pub fn cell_edge(&self) -> [f64; D] {
         self.edge
     }
@@ -161,6 +204,11 @@ impl<const D: usize> CellGrid<D> {
     /// axes. The number of cells is kept at most `max(4 n, 64)` and at most 1e7 by enlarging the
     /// cell edge.
     pub fn build(&mut self, x: &[Vector<D>], max_radius: f64, domain: &Domain<D>) {
+        self.bin(x, max_radius * (1.0 + EDGE_SAFETY), domain);
+    }
+
+    /// [`CellGrid::build`] with the smallest allowed cell edge `h` given directly.
+    fn bin(&mut self, x: &[Vector<D>], h: f64, domain: &Domain<D>) {
         let n = x.len();
         assert!(
             n < u32::MAX as usize,
@@ -199,7 +247,7 @@ impl<const D: usize> CellGrid<D> {
             dims
         };
 
-        let mut h = max_radius * (1.0 + EDGE_SAFETY);
+        let mut h = h;
         if h.is_nan() || h <= 0.0 {
             // Zero (or NaN) radius: no neighbours are possible, any grid within the cap will do.
             h = f64::MIN_POSITIVE;
@@ -274,9 +322,12 @@ impl<const D: usize> CellGrid<D> {
                 .reduce(|| false, |a, b| a | b);
             self.cell_of = cell_of;
             // Image shifts per stencil cell reproduce the minimum image exactly when every
-            // particle already lies in its cell's span and periodic axes have >= 5 cells (then a
-            // pair in cells c, c+-1 is < 2 edges <= 0.4 L apart unless the step wraps, in which
-            // case it is > L - 2 edges >= 0.6 L apart: the minimum image shifts by exactly one L).
+            // particle already lies in its cell's span and a particle's cells reach at most R
+            // cells either way on a periodic axis with m >= 2 R + 3 cells: a pair in cells c,
+            // c+-r (r <= R) is < (R + 1) edges < L / 2 apart unless the step wraps, in which case
+            // it is > L - (R + 1) edges > L / 2 apart, so the minimum image shifts by exactly one
+            // L. The symmetric search has R = 1 (5 cells); the directed search checks R per
+            // particle on top of this flag.
             self.exact_images = !wrapped && (0..D).all(|k| !self.periodic[k] || self.dims[k] >= 5);
         }
 
@@ -361,15 +412,16 @@ impl<const D: usize> CellGrid<D> {
         }
     }
 
-    /// Append the neighbours of particle `i` (at `xi`, squared radius `ri2`) to `slab`, in the
-    /// order the cells are visited (ascending cell id; ascending index within a cell).
+    /// Symmetric search: append the neighbours of particle `i` (at `xi`, squared radius `ri2`)
+    /// to `slab`, in the order the cells are visited (ascending cell id; ascending index within
+    /// a cell). The cell edge must be at least the largest radius (3^D stencil).
     ///
     /// `rmax2` is the largest squared radius of all particles: a stencil cell whose box is at
     /// least that far from `xi` cannot hold a neighbour and is skipped (with a rounding margin).
     /// With `IMAGES` the minimum image is a fixed shift per stencil cell (valid when
     /// `self.exact_images`); without it, it is evaluated per pair by `metric`.
     #[inline]
-    fn gather<const IMAGES: bool>(
+    fn gather_symmetric<const IMAGES: bool>(
         &self,
         i: usize,
         xi: &[f64; D],
@@ -461,7 +513,7 @@ impl<const D: usize> CellGrid<D> {
                     let rs = &self.rad2[s0..s1];
                     sh[0] = sh0;
                     // Branch-free filter: write every candidate, advance only on a hit.
-                    let dst = slab.reserve(s1 - s0);
+                    let (dst, _) = slab.reserve(s1 - s0, false);
                     let mut w = 0usize;
                     for ((&j, p), &rj2) in js.iter().zip(ps).zip(rs) {
                         let r2 = if rj2 > ri2 { rj2 } else { ri2 };
@@ -492,6 +544,364 @@ impl<const D: usize> CellGrid<D> {
             }
         }
     }
+
+    /// Cells along axis `k` that overlap `[t - w, t + w]` (`t`, `w` in cell units, `t` in the
+    /// frame of the binning, `(x - origin) * inv_edge`): each real cell at most once, ascending.
+    /// Also returns the first and last cell of the interval in the frame of `t` (unwrapped).
+    #[inline(always)]
+    fn axis_cells(&self, k: usize, t: f64, w: f64) -> (AxisCells, i64, i64) {
+        let m = self.dims[k] as i64;
+        // Clamped so that an infinite reach stays finite (NaN maps to `-bound`).
+        let bound = 2.0 * self.dims[k] as f64 + 2.0;
+        let lo = floor_clamped(t - w, -bound, 2.0 * bound);
+        let hi = floor_clamped(t + w, -bound, 2.0 * bound);
+        let mut ax = AxisCells::default();
+        if !self.periodic[k] {
+            let (a, b) = (lo.max(0), hi.min(m - 1));
+            if a <= b {
+                ax.runs[0] = (a as usize, b as usize, 0);
+                ax.nruns = 1;
+            }
+        } else if hi - lo + 1 >= m {
+            ax.runs[0] = (0, m as usize - 1, 0);
+            ax.nruns = 1;
+            ax.full = true;
+        } else {
+            // Real cell `c` is cell `c + unwrap` of the frame; `a <= b < a + m`.
+            let a = if (0..m).contains(&lo) {
+                lo
+            } else if (-m..0).contains(&lo) {
+                lo + m
+            } else {
+                lo.rem_euclid(m)
+            };
+            let unwrap = lo - a;
+            let b = hi - unwrap;
+            if b < m {
+                ax.runs[0] = (a as usize, b as usize, unwrap);
+                ax.nruns = 1;
+            } else {
+                ax.runs = [
+                    (0, (b - m) as usize, unwrap + m),
+                    (a as usize, m as usize - 1, unwrap),
+                ];
+                ax.nruns = 2;
+            }
+        }
+        (ax, lo, hi)
+    }
+
+    /// Squared distance from coordinate `t` to the span of cell `u` (both in the frame of `t`,
+    /// cell units) along axis `k`, less the rounding margin, in length units squared.
+    #[inline(always)]
+    fn gap2(&self, k: usize, t: f64, u: i64) -> f64 {
+        let u = u as f64;
+        let g = ((u - t).max(t - (u + 1.0)) - GAP_SAFETY).max(0.0) * self.edge[k];
+        g * g
+    }
+
+    /// Image shift along axis `k` of a cell `unwrap` cells from its real index (0 or +-m cells
+    /// whenever the shifts are used).
+    #[inline(always)]
+    fn shift(&self, k: usize, unwrap: i64) -> f64 {
+        match unwrap.signum() {
+            0 => 0.0,
+            -1 => -self.period[k],
+            _ => self.period[k],
+        }
+    }
+
+    /// Directed search: append to `slab` the particles `j != i` with `d^2 < ri2` (`ri >= 0` the
+    /// radius of particle `i` at `xi`, `ri2 = ri * ri`), in the order the cells are visited
+    /// (ascending cell id; ascending index within a cell). With `ONE_WAY`, each of them with
+    /// `d^2 >= rj2` (which will not find `i` itself) is also appended to the slab's one-way
+    /// entries.
+    ///
+    /// Visits the cells within `ri` (any cell edge), each real cell once: tabulated per axis
+    /// when few ([`CellGrid::stencil`]), else row by row with each row trimmed to the reach
+    /// ([`CellGrid::rows`]); consecutive cells along axis 0 are scanned as one run of slots.
+    /// The minimum image is a fixed shift per cell when that is exact (see
+    /// [`CellGrid::bin`]), else it is evaluated per pair by `metric`.
+    #[inline]
+    fn gather_directed<const ONE_WAY: bool>(
+        &self,
+        me: u32,
+        xi: &[f64; D],
+        ri: f64,
+        ri2: f64,
+        metric: &Metric<D>,
+        slab: &mut Slab,
+    ) {
+        if !(ri2 > 0.0) {
+            return; // `d^2 < 0` never holds
+        }
+        let mut t = [0.0; D];
+        let mut axes = [AxisCells::default(); D];
+        let mut images = self.exact_images;
+        for k in 0..D {
+            t[k] = (xi[k] - self.origin[k]) * self.inv_edge[k];
+            if self.periodic[k] && !self.in_box(k, xi[k]) {
+                // Outside the box (no image shifts then): any frame shifted by whole periods
+                // will do, as long as the coordinate lands near the grid.
+                t[k] = reduce_periodic(t[k], self.dims[k] as f64);
+            }
+            let w = ri * (1.0 + REACH_SAFETY) * self.inv_edge[k] + GAP_SAFETY;
+            let (ax, lo, hi) = self.axis_cells(k, t[k], w);
+            if ax.nruns == 0 {
+                return;
+            }
+            if self.periodic[k] {
+                // The particle's cell lies in `lo..=hi` (`exact_images` implies no wrapping),
+                // so it is at most `R = hi - lo` cells from any visited cell.
+                images &= !ax.full && 2 * (hi - lo) + 3 <= self.dims[k] as i64;
+            }
+            axes[k] = ax;
+        }
+        let q = Query {
+            me,
+            xi,
+            t: &t,
+            ri,
+            ri2,
+        };
+        // In 1D the single row needs no table.
+        let small = D > 1 && axes.iter().all(|ax| ax.len() <= STENCIL);
+        match (small, images) {
+            (true, true) => self.stencil::<true, ONE_WAY>(&q, &axes, metric, slab),
+            (true, false) => self.stencil::<false, ONE_WAY>(&q, &axes, metric, slab),
+            (false, true) => self.rows::<true, ONE_WAY>(&q, &axes, metric, slab),
+            (false, false) => self.rows::<false, ONE_WAY>(&q, &axes, metric, slab),
+        }
+    }
+
+    /// The cells of [`CellGrid::gather_directed`] when at most [`STENCIL`] cells per axis are in
+    /// reach: per-axis tables of cells, gaps and image shifts, then an odometer over axes
+    /// `1..D` (axis 1 fastest, so cell ids ascend); along axis 0 the cells within reach are
+    /// merged into runs of consecutive cells.
+    #[inline(always)]
+    fn stencil<const IMAGES: bool, const ONE_WAY: bool>(
+        &self,
+        q: &Query<'_, D>,
+        axes: &[AxisCells; D],
+        metric: &Metric<D>,
+        slab: &mut Slab,
+    ) {
+        let mut cell = [[0usize; STENCIL]; D];
+        let mut gap2 = [[0.0f64; STENCIL]; D];
+        let mut shift = [[0.0f64; STENCIL]; D];
+        let mut len = [0usize; D];
+        for k in 0..D {
+            let ax = &axes[k];
+            let mut n = 0;
+            for &(a, b, unwrap) in &ax.runs[..ax.nruns] {
+                for c in a..=b {
+                    cell[k][n] = c;
+                    if !ax.full {
+                        gap2[k][n] = self.gap2(k, q.t[k], c as i64 + unwrap);
+                    }
+                    if IMAGES {
+                        shift[k][n] = self.shift(k, unwrap);
+                    }
+                    n += 1;
+                }
+            }
+            len[k] = n;
+        }
+
+        let mut idx = [0usize; D];
+        let mut sh = [0.0f64; D];
+        loop {
+            let mut base = 0;
+            let mut outer2 = 0.0;
+            for k in 1..D {
+                base += cell[k][idx[k]] * self.strides[k];
+                outer2 += gap2[k][idx[k]];
+                sh[k] = shift[k][idx[k]];
+            }
+            if outer2 < q.ri2 {
+                // Consecutive cells along axis 0 are consecutive slots; with IMAGES a wrapped
+                // cell is never adjacent in index to the others, so each run has one shift.
+                let mut runs = [(0usize, 0usize, 0.0f64); STENCIL];
+                let mut nruns = 0;
+                for p in 0..len[0] {
+                    if outer2 + gap2[0][p] >= q.ri2 {
+                        continue;
+                    }
+                    let c = cell[0][p];
+                    if nruns > 0 && runs[nruns - 1].1 + 1 == c {
+                        runs[nruns - 1].1 = c;
+                    } else {
+                        runs[nruns] = (c, c, shift[0][p]);
+                        nruns += 1;
+                    }
+                }
+                for &(a, b, sh0) in &runs[..nruns] {
+                    sh[0] = sh0;
+                    let s0 = self.cell_start[base + a] as usize;
+                    let s1 = self.cell_start[base + b + 1] as usize;
+                    if s0 < s1 {
+                        self.scan::<IMAGES, ONE_WAY>(q, &sh, s0..s1, metric, slab);
+                    }
+                }
+            }
+            let mut k = 1;
+            loop {
+                if k >= D {
+                    return;
+                }
+                idx[k] += 1;
+                if idx[k] < len[k] {
+                    break;
+                }
+                idx[k] = 0;
+                k += 1;
+            }
+        }
+    }
+
+    /// The rows of [`CellGrid::gather_directed`]: odometer over the cells of axes `1..D` (axis 1
+    /// fastest, so cell ids ascend), skipping rows beyond the reach.
+    #[inline(always)]
+    fn rows<const IMAGES: bool, const ONE_WAY: bool>(
+        &self,
+        q: &Query<'_, D>,
+        axes: &[AxisCells; D],
+        metric: &Metric<D>,
+        slab: &mut Slab,
+    ) {
+        let mut idx = [0usize; D];
+        let mut len = [0usize; D];
+        for k in 1..D {
+            len[k] = axes[k].len();
+        }
+        let mut sh = [0.0f64; D];
+        loop {
+            let mut base = 0;
+            let mut outer2 = 0.0;
+            for k in 1..D {
+                let (c, u) = axes[k].cell(idx[k]);
+                base += c * self.strides[k];
+                if !axes[k].full {
+                    outer2 += self.gap2(k, q.t[k], u);
+                }
+                if IMAGES {
+                    sh[k] = self.shift(k, u - c as i64);
+                }
+            }
+            if outer2 < q.ri2 {
+                let row = if D == 1 {
+                    axes[0]
+                } else {
+                    let w0 = ((q.ri2 - outer2).sqrt() + REACH_SAFETY * q.ri) * self.inv_edge[0]
+                        + GAP_SAFETY;
+                    self.axis_cells(0, q.t[0], w0).0
+                };
+                for &(a, b, unwrap) in &row.runs[..row.nruns] {
+                    if IMAGES {
+                        sh[0] = self.shift(0, unwrap);
+                    }
+                    let s0 = self.cell_start[base + a] as usize;
+                    let s1 = self.cell_start[base + b + 1] as usize;
+                    if s0 < s1 {
+                        self.scan::<IMAGES, ONE_WAY>(q, &sh, s0..s1, metric, slab);
+                    }
+                }
+            }
+            let mut k = 1;
+            loop {
+                if k >= D {
+                    return;
+                }
+                idx[k] += 1;
+                if idx[k] < len[k] {
+                    break;
+                }
+                idx[k] = 0;
+                k += 1;
+            }
+        }
+    }
+
+    /// Test the particles in slots `slots` (consecutive cells of one row) against the query.
+    #[inline(always)]
+    fn scan<const IMAGES: bool, const ONE_WAY: bool>(
+        &self,
+        q: &Query<'_, D>,
+        sh: &[f64; D],
+        slots: std::ops::Range<usize>,
+        metric: &Metric<D>,
+        slab: &mut Slab,
+    ) {
+        let js = &self.order[slots.clone()];
+        let ps = &self.pos[slots.clone()];
+        let rs = &self.rad2[slots.clone()];
+        let (dst, one) = slab.reserve(slots.len(), ONE_WAY);
+        let (mut w, mut e) = (0usize, 0usize);
+        let (me, xi, ri2) = (q.me, q.xi, q.ri2);
+        // Branch-free filter: write every candidate, advance only on a hit.
+        for ((&j, p), &rj2) in js.iter().zip(ps).zip(rs) {
+            let d2 = if IMAGES {
+                shifted_dist2(xi, p, sh)
+            } else {
+                metric.dist2(xi, p)
+            };
+            let hit = (d2 < ri2) & (j != me);
+            dst[w] = j;
+            w += usize::from(hit);
+            if ONE_WAY {
+                one[e] = j;
+                e += usize::from(hit & !(d2 < rj2));
+            }
+        }
+        slab.used += w;
+        slab.one_used += e;
+    }
+}
+
+/// One particle's search in [`CellGrid::gather_directed`].
+struct Query<'a, const D: usize> {
+    me: u32,
+    xi: &'a [f64; D],
+    /// Position in cell units per axis (frame of the cells visited).
+    t: &'a [f64; D],
+    /// Radius and squared radius.
+    ri: f64,
+    ri2: f64,
+}
+
+/// Cells of one axis to visit, each real cell once, ascending: up to two runs `(first, last,
+/// unwrap)` of consecutive cells `first..=last`; real cell `c` is cell `c + unwrap` in the frame
+/// of the query coordinate (`unwrap` is a multiple of the axis's cell count).
+#[derive(Clone, Copy, Debug, Default)]
+struct AxisCells {
+    runs: [(usize, usize, i64); 2],
+    nruns: usize,
+    /// The reach covers the whole periodic axis: several images may be in range, so no cell is
+    /// pruned by distance and the minimum image is evaluated per pair.
+    full: bool,
+}
+
+impl AxisCells {
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.runs[..self.nruns]
+            .iter()
+            .map(|&(a, b, _)| b + 1 - a)
+            .sum()
+    }
+
+    /// Real cell and frame index of the `q`-th cell.
+    #[inline(always)]
+    fn cell(&self, q: usize) -> (usize, i64) {
+        let (a, b, unwrap) = self.runs[0];
+        let (c, unwrap) = if q <= b - a {
+            (a + q, unwrap)
+        } else {
+            let (a1, _, unwrap1) = self.runs[1];
+            (a1 + q - (b + 1 - a), unwrap1)
+        };
+        (c, c as i64 + unwrap)
+    }
 }
 
 /// `|(a - b) - shift|^2` as a sum of squares in axis order. With `shift` the image shift the
@@ -507,24 +917,109 @@ fn shifted_dist2<const D: usize>(a: &[f64; D], b: &[f64; D], shift: &[f64; D]) -
     s
 }
 
-/// Output buffer of one chunk of particles: `data[..used]` holds the chunk's lists; `data` only
-/// grows, so steady-state calls do not allocate.
+/// Output buffer of one chunk of particles: `data[..used]` holds the chunk's (directed or
+/// symmetric) lists, `one_way[..one_used]` the targets of its one-way pairs, `one_counts` their
+/// number per particle of the chunk. The buffers only grow, so steady-state calls do not
+/// allocate.
 #[derive(Clone, Debug, Default)]
 struct Slab {
     data: Vec<u32>,
     used: usize,
+    one_way: Vec<u32>,
+    one_used: usize,
+    one_counts: Vec<u32>,
 }
 
 impl Slab {
-    /// Room for `extra` more entries after `used`.
+    /// Room for `extra` more entries after `used` (and after `one_used` if `one_way`, else the
+    /// second slice is empty).
     #[inline]
-    fn reserve(&mut self, extra: usize) -> &mut [u32] {
-        let need = self.used + extra;
-        if self.data.len() < need {
-            let len = need.max(2 * self.data.len()).max(1024);
-            self.data.resize(len, 0);
+    fn reserve(&mut self, extra: usize, one_way: bool) -> (&mut [u32], &mut [u32]) {
+        #[inline(always)]
+        fn grow(v: &mut Vec<u32>, need: usize) {
+            #[cold]
+            #[inline(never)]
+            fn resize(v: &mut Vec<u32>, need: usize) {
+                let len = need.max(2 * v.len()).max(1024);
+                v.resize(len, 0);
+            }
+            if v.len() < need {
+                resize(v, need);
+            }
         }
-        &mut self.data[self.used..need]
+        grow(&mut self.data, self.used + extra);
+        let one: &mut [u32] = if one_way {
+            grow(&mut self.one_way, self.one_used + extra);
+            &mut self.one_way[self.one_used..self.one_used + extra]
+        } else {
+            &mut []
+        };
+        (&mut self.data[self.used..self.used + extra], one)
+    }
+}
+
+/// How [`build_lists`] searches.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Plan {
+    /// Smallest cell edge for the binning (the cell cap may enlarge it).
+    edge: f64,
+    /// Directed search (reach and test by the own radius, plus the one-way transpose); else
+    /// symmetric (reach the largest radius, test `max(r_i, r_j)`).
+    directed: bool,
+}
+
+impl Plan {
+    /// Symmetric search with cells of the largest radius when the radii are nearly uniform
+    /// (`rmax <= DIRECTED_RATIO * rmin`), else directed search with cells of a low quantile of
+    /// the positive radii. `rmin`, `rmax` are the extreme radii with negative/NaN ones as 0.
+    fn choose<const D: usize>(radius: &[f64], rmin: f64, rmax: f64, select: &mut Vec<f64>) -> Self {
+        let symmetric = Self {
+            edge: rmax * (1.0 + EDGE_SAFETY),
+            directed: false,
+        };
+        if !(rmax > DIRECTED_RATIO * rmin) {
+            return symmetric;
+        }
+        // A fixed sample (every `step`-th particle) is enough for a quantile that only sets
+        // the cell size.
+        let step = radius.len().div_ceil(QUANTILE_SAMPLE).max(1);
+        select.clear();
+        select.extend(
+            radius
+                .iter()
+                .step_by(step)
+                .copied()
+                .filter(|r| *r > 0.0 && r.is_finite()),
+        );
+        if select.is_empty() {
+            return symmetric;
+        }
+        let k = ((select.len() - 1) as f64 * EDGE_QUANTILE) as usize;
+        let (_, &mut q, _) = select.select_nth_unstable_by(k, f64::total_cmp);
+        Self {
+            edge: q * EDGE_FACTOR[D - 1],
+            directed: true,
+        }
+    }
+}
+
+/// Merge two ascending lists with no common element into `dst` (of their total length).
+#[inline]
+fn merge_disjoint(a: &[u32], b: &[u32], dst: &mut [u32]) {
+    debug_assert_eq!(a.len() + b.len(), dst.len());
+    if b.is_empty() {
+        dst.copy_from_slice(a);
+        return;
+    }
+    // Branch-free: an exhausted side reads as `u32::MAX`, above every index.
+    let (mut p, mut q) = (0, 0);
+    for slot in dst.iter_mut() {
+        let x = a.get(p).copied().unwrap_or(u32::MAX);
+        let y = b.get(q).copied().unwrap_or(u32::MAX);
+        let take_a = x < y;
+        *slot = if take_a { x } else { y };
+        p += usize::from(take_a);
+        q += usize::from(!take_a);
     }
 }
 
@@ -575,6 +1070,26 @@ fn floor_i64(t: f64) -> i64 {
     c.saturating_sub(i64::from(c as f64 > t))
 }
 
+/// `t` shifted by a whole number of periods `m` into about `[0, m)` (out of line: rare).
+#[cold]
+#[inline(never)]
+fn reduce_periodic(t: f64, m: f64) -> f64 {
+    t - m * floor_i64(t / m) as f64
+}
+
+/// `floor(t)` of `t` clamped to `[lo, hi]` (NaN gives `lo`), for `-2^51 < lo <= hi < 2^51`:
+/// cheaper than [`floor_i64`] (no saturation or NaN fix-ups in the conversion).
+#[inline(always)]
+fn floor_clamped(t: f64, lo: f64, hi: f64) -> i64 {
+    // 1.5 * 2^52: adding it rounds to an integer, held in the low bits of the mantissa.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let t = if t > lo { t } else { lo };
+    let t = if t < hi { t } else { hi };
+    let big = t + MAGIC;
+    let nearest = (big.to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64);
+    nearest - i64::from(big - MAGIC > t)
+}
+
 #[inline(always)]
 fn to_array<const D: usize>(v: &Vector<D>) -> [f64; D] {
     std::array::from_fn(|k| v[k])
@@ -609,8 +1124,9 @@ fn sort_small(v: &mut [u32]) {
 ///
 /// j is a neighbour of i iff j != i and |separation(x_i, x_j)| < max(radius_i, radius_j) (a
 /// symmetric relation). Gather form: each i computed independently (in parallel over fixed chunks
-/// of i, per-i results concatenated in i order), so the result is identical for any thread count.
-/// Lists sorted ascending by j. See the module docs for the preconditions.
+/// of i, per-i results concatenated in i order; one-way pairs of the directed search transposed
+/// sequentially in i order), so the result is identical for any thread count. Lists sorted
+/// ascending by j. See the module docs for the search and the preconditions.
 pub fn build_lists<const D: usize>(
     grid: &mut CellGrid<D>,
     x: &[Vector<D>],
@@ -618,28 +1134,48 @@ pub fn build_lists<const D: usize>(
     domain: &Domain<D>,
     out: &mut NeighbourList,
 ) {
+    build_lists_with(grid, x, radius, domain, out, None);
+}
+
+/// [`build_lists`] with the search plan forced (`None`: chosen from the radii).
+fn build_lists_with<const D: usize>(
+    grid: &mut CellGrid<D>,
+    x: &[Vector<D>],
+    radius: &[f64],
+    domain: &Domain<D>,
+    out: &mut NeighbourList,
+    plan: Option<Plan>,
+) {
     assert_eq!(
         x.len(),
         radius.len(),
         "build_lists: x and radius lengths differ"
     );
     let n = x.len();
-    let max_radius = radius.iter().copied().fold(0.0, f64::max);
-    grid.build(x, max_radius, domain);
     // max(r_i, r_j)^2 == max(r_i^2, r_j^2) for r >= 0 (rounding is monotone); clamping negative
     // (or NaN) radii to 0 keeps the contract's `max` exact for them too.
     let sq = |r: f64| {
         let r = r.max(0.0);
         r * r
     };
+    let (mut rmin, mut rmax) = (f64::INFINITY, 0.0f64);
+    for &r in radius {
+        let r = r.max(0.0);
+        rmin = rmin.min(r);
+        rmax = rmax.max(r);
+    }
+    let plan = plan.unwrap_or_else(|| Plan::choose::<D>(radius, rmin, rmax, &mut grid.select));
+    grid.bin(x, plan.edge, domain);
     grid.rad2.clear();
     grid.rad2
         .extend(grid.order.iter().map(|&i| sq(radius[i as usize])));
     let metric = Metric::new(domain);
+    let rmax2 = sq(rmax);
+    // With equal radii `d < r_i` iff `d < r_j`: no one-way pairs.
+    let one_way = plan.directed && rmin < rmax;
 
     out.offsets.resize(n + 1, 0);
     out.offsets[0] = 0;
-    let rmax2 = sq(max_radius);
     let mut chunks = std::mem::take(&mut grid.chunks);
     chunks.resize_with(n.div_ceil(CHUNK), Slab::default);
     {
@@ -650,36 +1186,180 @@ pub fn build_lists<const D: usize>(
             .enumerate()
             .for_each(|(c, (slab, counts))| {
                 slab.used = 0;
+                slab.one_used = 0;
+                slab.one_counts.clear();
                 let first = c * CHUNK;
-                for (k, count) in counts.iter_mut().enumerate() {
-                    let i = first + k;
-                    let before = slab.used;
-                    let (xi, ri2) = (to_array(&x[i]), sq(radius[i]));
-                    if grid.exact_images {
-                        grid.gather::<true>(i, &xi, ri2, rmax2, &metric, slab);
-                    } else {
-                        grid.gather::<false>(i, &xi, ri2, rmax2, &metric, slab);
+                // One loop per kind of search, so each stays as tight as on its own.
+                match (plan.directed, one_way) {
+                    (false, _) if grid.exact_images => {
+                        fill_chunk(first, counts, slab, |i, slab| {
+                            let ri2 = sq(radius[i]);
+                            grid.gather_symmetric::<true>(
+                                i,
+                                &to_array(&x[i]),
+                                ri2,
+                                rmax2,
+                                &metric,
+                                slab,
+                            )
+                        })
                     }
-                    sort_small(&mut slab.data[before..slab.used]);
-                    *count = slab.used - before;
+                    (false, _) => fill_chunk(first, counts, slab, |i, slab| {
+                        let ri2 = sq(radius[i]);
+                        grid.gather_symmetric::<false>(
+                            i,
+                            &to_array(&x[i]),
+                            ri2,
+                            rmax2,
+                            &metric,
+                            slab,
+                        )
+                    }),
+                    (true, false) => fill_chunk(first, counts, slab, |i, slab| {
+                        let ri = radius[i].max(0.0);
+                        grid.gather_directed::<false>(
+                            i as u32,
+                            &to_array(&x[i]),
+                            ri,
+                            ri * ri,
+                            &metric,
+                            slab,
+                        )
+                    }),
+                    (true, true) => fill_chunk(first, counts, slab, |i, slab| {
+                        let ri = radius[i].max(0.0);
+                        let one_before = slab.one_used;
+                        grid.gather_directed::<true>(
+                            i as u32,
+                            &to_array(&x[i]),
+                            ri,
+                            ri * ri,
+                            &metric,
+                            slab,
+                        );
+                        slab.one_counts.push((slab.one_used - one_before) as u32);
+                    }),
                 }
             });
     }
-    for i in 0..n {
-        out.offsets[i + 1] += out.offsets[i];
-    }
-    out.indices.resize(out.offsets[n], 0);
-    let mut dst: Vec<&mut [u32]> = Vec::with_capacity(chunks.len());
-    let mut rest = &mut out.indices[..];
-    for slab in &chunks {
-        let (head, tail) = rest.split_at_mut(slab.used);
-        dst.push(head);
-        rest = tail;
-    }
-    dst.into_par_iter()
-        .zip(chunks.par_iter())
-        .for_each(|(d, s)| d.copy_from_slice(&s.data[..s.used]));
     grid.chunks = chunks;
+    grid.assemble(out);
+}
+
+/// Gather the lists of particles `first..first + counts.len()` into `slab` with `gather(i,
+/// slab)`, sort each, and store their lengths in `counts`.
+#[inline(always)]
+fn fill_chunk(
+    first: usize,
+    counts: &mut [usize],
+    slab: &mut Slab,
+    mut gather: impl FnMut(usize, &mut Slab),
+) {
+    for (k, count) in counts.iter_mut().enumerate() {
+        let before = slab.used;
+        gather(first + k, slab);
+        sort_small(&mut slab.data[before..slab.used]);
+        *count = slab.used - before;
+    }
+}
+
+impl<const D: usize> CellGrid<D> {
+    /// Concatenate the chunks' lists into `out` (whose `offsets[1..]` hold the per-particle
+    /// counts of the gather), merging in the transposed one-way pairs if there are any.
+    fn assemble(&mut self, out: &mut NeighbourList) {
+        let n = out.offsets.len() - 1;
+        let chunks = &self.chunks;
+        let total_one: usize = chunks.iter().map(|s| s.one_used).sum();
+        if total_one == 0 {
+            for i in 0..n {
+                out.offsets[i + 1] += out.offsets[i];
+            }
+            out.indices.resize(out.offsets[n], 0);
+            let mut dst: Vec<&mut [u32]> = Vec::with_capacity(chunks.len());
+            let mut rest = &mut out.indices[..];
+            for slab in chunks {
+                let (head, tail) = rest.split_at_mut(slab.used);
+                dst.push(head);
+                rest = tail;
+            }
+            dst.into_par_iter()
+                .zip(chunks.par_iter())
+                .for_each(|(d, s)| d.copy_from_slice(&s.data[..s.used]));
+            return;
+        }
+
+        // Transpose of the one-way pairs: counting sort by target, filled in source order, so
+        // each target's sources are ascending.
+        let start = &mut self.one_way_start;
+        start.clear();
+        start.resize(n + 1, 0);
+        for s in chunks {
+            for &j in &s.one_way[..s.one_used] {
+                start[j as usize + 1] += 1;
+            }
+        }
+        for j in 0..n {
+            start[j + 1] += start[j];
+        }
+        let cursor = &mut self.one_way_cursor;
+        cursor.clear();
+        cursor.extend_from_slice(&start[..n]);
+        let sources = &mut self.one_way;
+        sources.resize(total_one, 0);
+        for (c, s) in chunks.iter().enumerate() {
+            let mut e = 0;
+            for (k, &cnt) in s.one_counts.iter().enumerate() {
+                let src = (c * CHUNK + k) as u32;
+                let cnt = cnt as usize;
+                for &j in &s.one_way[e..e + cnt] {
+                    let slot = &mut cursor[j as usize];
+                    sources[*slot] = src;
+                    *slot += 1;
+                }
+                e += cnt;
+            }
+        }
+
+        for i in 0..n {
+            out.offsets[i + 1] += out.offsets[i] + (start[i + 1] - start[i]);
+        }
+        out.indices.resize(out.offsets[n], 0);
+        let offsets = &out.offsets;
+        let mut dst: Vec<&mut [u32]> = Vec::with_capacity(chunks.len());
+        let mut rest = &mut out.indices[..];
+        for c in 0..chunks.len() {
+            let len = offsets[((c + 1) * CHUNK).min(n)] - offsets[c * CHUNK];
+            let (head, tail) = rest.split_at_mut(len);
+            dst.push(head);
+            rest = tail;
+        }
+        let (start, sources) = (&*start, &*sources);
+        dst.into_par_iter()
+            .zip(chunks.par_iter())
+            .enumerate()
+            .for_each(|(c, (d, s))| {
+                let first = c * CHUNK;
+                let base = offsets[first];
+                // Lists without one-way entries are copied in runs; `done` slots are written.
+                let (mut read, mut done) = (0, 0);
+                for i in first..(first + CHUNK).min(n) {
+                    let (e0, e1) = (start[i], start[i + 1]);
+                    if e0 == e1 {
+                        continue;
+                    }
+                    let (lo, hi) = (offsets[i] - base, offsets[i + 1] - base);
+                    let pending = lo - done;
+                    d[done..lo].copy_from_slice(&s.data[read..read + pending]);
+                    read += pending;
+                    let own = hi - lo - (e1 - e0);
+                    merge_disjoint(&s.data[read..read + own], &sources[e0..e1], &mut d[lo..hi]);
+                    read += own;
+                    done = hi;
+                }
+                let end = d.len();
+                d[done..].copy_from_slice(&s.data[read..read + end - done]);
+            });
+    }
 }
 
 /// O(N^2) oracle with the same contract as [`build_lists`] (for tests).
@@ -1084,6 +1764,15 @@ mod tests {
             f64::NEG_INFINITY,
         ] {
             assert_eq!(floor_i64(t), t.floor() as i64, "{t}");
+            let (lo, hi) = (-1e9, 1e9);
+            let clamped = if t.is_nan() { lo } else { t.clamp(lo, hi) };
+            assert_eq!(floor_clamped(t, lo, hi), clamped.floor() as i64, "{t}");
+        }
+        for k in -3000..3000 {
+            let t = k as f64 * 0.37;
+            for t in [t, t.next_up(), t.next_down()] {
+                assert_eq!(floor_clamped(t, -2e3, 2e3), t.floor() as i64, "{t}");
+            }
         }
     }
 
@@ -1107,5 +1796,409 @@ mod tests {
         let (grid, nl) = check(&x, &[0.05; 50], &d);
         assert_eq!(grid.dims()[1], 1);
         assert_eq!(nl.of(10), &[9, 11]);
+    }
+
+    // ---- Directed search (strongly varying radii) ----
+
+    /// [`check`] with the search plan forced.
+    fn check_plan<const D: usize>(
+        x: &[Vector<D>],
+        radius: &[f64],
+        domain: &Domain<D>,
+        plan: Plan,
+    ) -> (CellGrid<D>, NeighbourList) {
+        let mut grid = CellGrid::new();
+        let mut nl = NeighbourList::default();
+        build_lists_with(&mut grid, x, radius, domain, &mut nl, Some(plan));
+        assert_same(&nl, &brute_force(x, radius, domain));
+        for i in 0..nl.len() {
+            assert!(nl.of(i).windows(2).all(|w| w[0] < w[1]), "list {i} order");
+        }
+        (grid, nl)
+    }
+
+    fn directed(edge: f64) -> Plan {
+        Plan {
+            edge,
+            directed: true,
+        }
+    }
+
+    /// Radii spread log-uniformly over `[r0, ratio * r0)`, with a few at exactly `r0` and at
+    /// the largest value, so that the radius ratio is (nearly) `ratio`.
+    fn spread(n: usize, r0: f64, ratio: f64, seed: u64) -> Vec<f64> {
+        let mut g = Lcg(seed);
+        (0..n)
+            .map(|i| match i % 97 {
+                3 => r0,
+                4 => r0 * ratio.next_down(),
+                _ => r0 * ratio.powf(g.next()),
+            })
+            .collect()
+    }
+
+    /// Random clouds with radius ratio ~`ratio` against the oracle for each periodicity, with
+    /// upper-face particles at `hi` and just below it; the automatic plan must be directed.
+    fn directed_matches<const D: usize>(
+        cases: &[[bool; D]],
+        n: usize,
+        r0: f64,
+        ratio: f64,
+        seed: u64,
+    ) {
+        for periodic in cases {
+            for at_hi in [true, false] {
+                let d = unit_box::<D>(*periodic);
+                let (x, _) = cloud(n, &d, r0, seed, at_hi);
+                let r = spread(n, r0, ratio, seed + 100);
+                let mut select = Vec::new();
+                let plan = Plan::choose::<D>(&r, r0, r0 * ratio, &mut select);
+                assert!(plan.directed && plan.edge < 2.0 * r0, "{plan:?}");
+                let (grid, nl) = check(&x, &r, &d);
+                assert!(nl.pairs() > 2 * n, "too few pairs to be a test");
+                let edge = grid.cell_edge();
+                assert!(edge.iter().any(|&e| e < 0.5 * r0 * ratio), "{edge:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn directed_matches_brute_force_1d() {
+        directed_matches::<1>(&[[true], [false]], 700, 0.002, 20.0, 40);
+    }
+
+    #[test]
+    fn directed_matches_brute_force_2d() {
+        let cases = [[true, true], [false, false], [true, false], [false, true]];
+        directed_matches::<2>(&cases, 900, 0.02, 12.0, 41);
+    }
+
+    #[test]
+    fn directed_matches_brute_force_3d() {
+        let cases = [
+            [true, true, true],
+            [false, false, false],
+            [true, false, true],
+            [false, true, false],
+        ];
+        directed_matches::<3>(&cases, 1500, 0.05, 8.0, 42);
+    }
+
+    /// The directed search with forced cell edges from far below the smallest radius (reaches
+    /// of many cells: trimmed rows) to above the largest (tabulated stencils), on the clouds of
+    /// the symmetric tests (radius ratio up to 3, many one-way pairs) and with equal radii.
+    #[test]
+    fn directed_any_cell_edge_matches_brute_force() {
+        fn run<const D: usize>(cases: &[[bool; D]], n: usize, r0: f64, seed: u64) {
+            for periodic in cases {
+                for at_hi in [true, false] {
+                    let d = unit_box::<D>(*periodic);
+                    let (x, r) = cloud(n, &d, r0, seed, at_hi);
+                    // Equal radii too (no one-way pairs possible).
+                    let u = vec![2.0 * r0; n];
+                    for f in [0.15, 0.6, 1.0, 2.0, 3.5] {
+                        let (grid, _) = check_plan(&x, &r, &d, directed(f * r0));
+                        let any_periodic = periodic.iter().any(|&p| p);
+                        assert_eq!(grid.exact_images, !(at_hi && any_periodic));
+                        check_plan(&x, &u, &d, directed(f * r0));
+                    }
+                }
+            }
+        }
+        run::<1>(&[[true], [false]], 500, 0.004, 50);
+        run::<2>(&[[true, true], [true, false], [false, true]], 600, 0.03, 51);
+        run::<3>(&[[true, true, true], [false, true, false]], 700, 0.08, 52);
+    }
+
+    /// Directed search on periodic axes with one to a few cells: reaches that cover a whole
+    /// axis (every cell once, minimum image per pair) and cells near the seam.
+    #[test]
+    fn directed_periodic_axes_with_few_cells() {
+        let d = Domain::<3>::new(
+            Vector::<3>::new(0.0, 0.0, 0.0),
+            Vector::<3>::new(1.0, 2.0, 4.0),
+            [true, true, true],
+        );
+        let mut seen = std::collections::BTreeSet::new();
+        for (rmax, seed) in [(0.5, 60), (0.3, 61), (0.24, 62)] {
+            for at_hi in [true, false] {
+                let (x, _) = cloud(500, &d, rmax / 3.0, seed, at_hi);
+                let mut r = spread(500, rmax / 10.0, 10.0, seed);
+                r[17] = rmax;
+                for edge in [1.0, 0.5, 1.0 / 3.0, 0.25, 0.2, 0.07] {
+                    let (grid, _) = check_plan(&x, &r, &d, directed(edge));
+                    seen.insert(grid.dims()[0]);
+                }
+            }
+        }
+        assert!((1..=5).all(|m| seen.contains(&m)), "{seen:?}");
+
+        let d1 = Domain::<1>::periodic(Vector::<1>::new(-1.0), Vector::<1>::new(1.0));
+        for at_hi in [true, false] {
+            let (x, _) = cloud(300, &d1, 0.1, 63, at_hi);
+            let mut r = spread(300, 0.01, 30.0, 64);
+            r[5] = 1.0;
+            for edge in [2.0, 1.0, 0.6, 0.4, 0.05, 0.003] {
+                check_plan(&x, &r, &d1, directed(edge));
+            }
+        }
+        let d2 = Domain::<2>::new(
+            Vector::<2>::new(0.0, 0.0),
+            Vector::<2>::new(1.0, 1.0),
+            [true, false],
+        );
+        for at_hi in [true, false] {
+            let (x, _) = cloud(400, &d2, 0.1, 65, at_hi);
+            let mut r = spread(400, 0.02, 20.0, 66);
+            r[9] = 0.5;
+            for edge in [1.0, 0.4, 0.3, 0.01] {
+                check_plan(&x, &r, &d2, directed(edge));
+            }
+        }
+    }
+
+    /// Positions far outside the box on periodic axes (several periods away) still give the
+    /// oracle's lists.
+    #[test]
+    fn directed_positions_outside_the_box() {
+        let d = unit_box::<2>([true, false]);
+        let (mut x, _) = cloud(600, &d, 0.03, 67, false);
+        let r = spread(600, 0.01, 15.0, 68);
+        let l = d.hi[0] - d.lo[0];
+        for (i, p) in x.iter_mut().enumerate() {
+            p[0] += l * ((i % 7) as f64 - 3.0);
+        }
+        let (grid, _) = check(&x, &r, &d);
+        assert!(!grid.exact_images);
+        check_plan(&x, &r, &d, directed(0.004));
+    }
+
+    /// Exact dyadic lattice with two radii (ratio 10/3): distances exactly at a radius are out,
+    /// one-way pairs (inside the large radius only) appear in both lists, also through the
+    /// periodic seam.
+    #[test]
+    fn directed_exact_lattice_boundary_distances() {
+        let d = Domain::<2>::new(
+            Vector::<2>::new(-1.0, 0.0),
+            Vector::<2>::new(1.0, 2.0),
+            [true, false],
+        );
+        let s = 0.0625;
+        let x: Vec<Vector<2>> = (0..32 * 32)
+            .map(|i| Vector::<2>::new(-1.0 + s * (i % 32) as f64, s * (i / 32) as f64))
+            .collect();
+        let big = 10 * 32 + 1; // x = lo + s: its disc wraps through the seam
+        let mut r = vec![1.5 * s; x.len()];
+        r[big] = 5.0 * s;
+        let (grid, nl) = check(&x, &r, &d);
+        assert!(grid.cell_edge()[0] < 2.0 * s, "directed plan expected");
+        // Lattice points with a^2 + b^2 < 25 (strict), less itself.
+        assert_eq!(nl.of(big).len(), 68);
+        // A small particle 4 spacings away across the seam (one-way: it only lies inside the
+        // large radius) lists the large one; one exactly 5 spacings away does not.
+        let across = 10 * 32 + 29; // x = lo + 29 s = hi - 3 s: 4 s from `big` through the seam
+        assert!(nl.of(across).contains(&(big as u32)));
+        assert!(nl.of(big).contains(&(across as u32)));
+        let at_radius = 15 * 32 + 1; // 5 s straight up
+        assert!(!nl.of(at_radius).contains(&(big as u32)));
+        // Interior small particle: 4 axis neighbours and 4 diagonals.
+        assert_eq!(nl.of(20 * 32 + 16).len(), 8);
+        // Just above the radius, the 12 lattice points at exactly 5 spacings are in.
+        r[big] = (5.0 * s).next_up();
+        let (_, nl) = check(&x, &r, &d);
+        assert_eq!(nl.of(big).len(), 80);
+        assert!(nl.of(at_radius).contains(&(big as u32)));
+    }
+
+    /// Zero, NaN, one negative and infinite radii among positive ones (the oracle and the
+    /// search agree on these as long as no two non-positive radii meet).
+    #[test]
+    fn directed_degenerate_radii() {
+        for periodic in [[false, false], [true, true]] {
+            let d = unit_box::<2>(periodic);
+            let (x, _) = cloud(500, &d, 0.03, 70, false);
+            let mut r = spread(500, 0.01, 8.0, 71);
+            for i in (0..500).step_by(13) {
+                r[i] = 0.0;
+            }
+            r[1] = f64::NAN;
+            r[2] = f64::NAN;
+            r[100] = f64::INFINITY;
+            check(&x, &r, &d);
+            check_plan(&x, &r, &d, directed(0.01));
+            // A negative radius acts as 0 (the oracle agrees while it meets no NaN).
+            r[1] = 0.01;
+            r[2] = 0.01;
+            r[7] = -1.0;
+            check(&x, &r, &d);
+        }
+        // Only one particle with a radius: it and everybody within reach, nothing else.
+        let d = unit_box::<3>([true, false, true]);
+        let (x, _) = cloud(300, &d, 0.1, 72, true);
+        let mut r = vec![0.0; 300];
+        r[150] = 0.3;
+        let (_, nl) = check(&x, &r, &d);
+        for i in 0..300 {
+            if i != 150 {
+                assert!(nl.of(i).is_empty() || nl.of(i) == [150]);
+            }
+        }
+        assert!(!nl.of(150).is_empty());
+    }
+
+    #[test]
+    fn directed_identical_for_any_thread_count() {
+        fn run<const D: usize>(d: &Domain<D>, n: usize, r0: f64, ratio: f64) {
+            let (x, _) = cloud(n, d, r0, 73, false);
+            let r = spread(n, r0, ratio, 74);
+            let lists: Vec<NeighbourList> = [1, 2, 3]
+                .iter()
+                .map(|&k| {
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(k)
+                        .build()
+                        .unwrap();
+                    pool.install(|| {
+                        let mut grid = CellGrid::new();
+                        let mut nl = NeighbourList::default();
+                        build_lists(&mut grid, &x, &r, d, &mut nl);
+                        nl
+                    })
+                })
+                .collect();
+            assert!(lists[0].pairs() > n);
+            assert_same(&lists[0], &lists[1]);
+            assert_same(&lists[0], &lists[2]);
+            assert_same(&lists[0], &brute_force(&x, &r, d));
+        }
+        run(&unit_box::<1>([true]), 5000, 0.0005, 12.0);
+        run(&unit_box::<2>([true, false]), 5000, 0.006, 10.0);
+        run(&unit_box::<3>([true, true, true]), 5000, 0.03, 8.0);
+    }
+
+    /// The benchmark's Sod-like tube: dense and sparse halves with radius ratio 8.
+    #[test]
+    fn sod_like_tube() {
+        let mut x = Vec::new();
+        let mut r = Vec::new();
+        for (n, lo) in [(800usize, -0.5), (100, 0.5)] {
+            let dx = 1.0 / n as f64;
+            for i in 0..n {
+                x.push(Vector::<1>::new(lo + (i as f64 + 0.5) * dx));
+                r.push(1.2 * 3.5 * dx);
+            }
+        }
+        let d = Domain::<1>::periodic(Vector::<1>::new(-0.5), Vector::<1>::new(1.5));
+        let (grid, nl) = check(&x, &r, &d);
+        assert!(grid.cell_edge()[0] < 1.2 * 3.5 / 800.0);
+        // Dense particles see +-4 neighbours, sparse ones +-4 sparse neighbours; at the
+        // contacts the sparse radii reach ~30 dense particles (one-way pairs).
+        assert_eq!(nl.of(400).len(), 8);
+        assert_eq!(nl.of(850).len(), 8);
+        assert_eq!(nl.of(799), &[795, 796, 797, 798, 800, 801, 802, 803]);
+        assert_eq!(nl.of(0), &[1, 2, 3, 4, 896, 897, 898, 899]);
+        assert_eq!(nl.of(800).len(), 34);
+    }
+
+    /// Alternating plans, particle counts and domains on one grid and output.
+    #[test]
+    fn reuse_across_calls_with_varying_radii() {
+        let mut grid = CellGrid::<2>::new();
+        let mut nl = NeighbourList::default();
+        for (step, &(n, periodic, ratio)) in [
+            (800, [true, true], 10.0),
+            (100, [false, true], 1.0),
+            (1300, [true, false], 20.0),
+            (0, [true, true], 10.0),
+            (1, [false, false], 10.0),
+            (700, [true, true], 2.0),
+            (257, [true, true], 6.0),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let d = unit_box::<2>(periodic);
+            let (x, _) = cloud(n, &d, 0.03, 80 + step as u64, true);
+            let r = spread(n, 0.01, ratio, 90 + step as u64);
+            build_lists(&mut grid, &x, &r, &d, &mut nl);
+            assert_same(&nl, &brute_force(&x, &r, &d));
+        }
+    }
+
+    /// After a directed build the cell order is still a permutation sorted by cell.
+    #[test]
+    fn directed_cell_order_is_sorted_by_cell() {
+        let d = unit_box::<3>([true, false, true]);
+        let (x, _) = cloud(2000, &d, 0.04, 81, true);
+        let r = spread(2000, 0.01, 10.0, 82);
+        let (grid, _) = check(&x, &r, &d);
+        let order = grid.cell_order();
+        let mut seen = vec![false; x.len()];
+        for &i in order {
+            assert!(!seen[i as usize]);
+            seen[i as usize] = true;
+        }
+        let cells: Vec<u32> = order.iter().map(|&i| grid.cell_of[i as usize]).collect();
+        assert!(cells.windows(2).all(|w| w[0] <= w[1]));
+        // `build` for reordering still gives cells of at least the radius it is given.
+        let mut coarse = CellGrid::new();
+        coarse.build(&x, 0.1, &d);
+        assert!(coarse.cell_edge().iter().all(|&e| e >= 0.1));
+    }
+
+    #[test]
+    fn plan_choice() {
+        let mut select = Vec::new();
+        let choose = |r: &[f64], select: &mut Vec<f64>| {
+            let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+            for &ri in r {
+                lo = lo.min(ri.max(0.0));
+                hi = hi.max(ri.max(0.0));
+            }
+            Plan::choose::<2>(r, lo, hi, select)
+        };
+        // Uniform and mildly varying radii: symmetric search, cells of the largest radius.
+        for r in [vec![0.1; 10], vec![0.1, 0.2, 0.3], vec![], vec![0.0; 4]] {
+            let p = choose(&r, &mut select);
+            assert!(!p.directed, "{r:?}");
+        }
+        // Strongly varying: directed, cells from a low quantile.
+        let r: Vec<f64> = (0..1000).map(|i| 0.01 * (1.0 + (i % 10) as f64)).collect();
+        let p = choose(&r, &mut select);
+        assert!(p.directed && p.edge <= 0.02 * EDGE_FACTOR[1], "{p:?}");
+        // Zero and NaN radii make the ratio infinite; the quantile ignores them.
+        let p = choose(&[0.0, f64::NAN, 0.5, 0.5, f64::INFINITY], &mut select);
+        assert!(p.directed && p.edge == 0.5 * EDGE_FACTOR[1], "{p:?}");
+        // Nothing positive and finite to size cells by: symmetric.
+        let p = choose(&[0.0, f64::INFINITY], &mut select);
+        assert!(!p.directed);
+    }
+
+    #[test]
+    fn sort_and_merge_helpers() {
+        let mut g = Lcg(83);
+        for len in [0usize, 1, 2, 5, 17, 40, 130] {
+            let base: Vec<u32> = (0..len as u32).map(|k| 3 * k + 1).collect();
+            // Shuffled, nearly sorted (one swap) and sorted.
+            let mut shuffled = base.clone();
+            for k in (1..len).rev() {
+                shuffled.swap(k, (g.next() * (k + 1) as f64) as usize);
+            }
+            let mut nearly = base.clone();
+            if len > 3 {
+                nearly.swap(1, len - 2);
+            }
+            for mut v in [shuffled, nearly, base.clone()] {
+                sort_small(&mut v);
+                assert_eq!(v, base);
+            }
+            // Split into two disjoint ascending lists and merge back.
+            let (a, b): (Vec<u32>, Vec<u32>) = base.iter().partition(|_| g.next() < 0.3);
+            let mut out = vec![0; len];
+            merge_disjoint(&a, &b, &mut out);
+            assert_eq!(out, base);
+            merge_disjoint(&b, &a, &mut out);
+            assert_eq!(out, base);
+        }
     }
 }
