@@ -165,9 +165,9 @@ impl ShockTube {
 }
 
 /// Distance over which the particle density goes from 10% to 90% of a jump from `before`
-/// (left) to `after` (right) near `at`, looking within `window` either side; NaN when the
-/// profile never crosses both levels there.
-fn jump_width(snap: &Snapshot<1>, at: f64, before: f64, after: f64, window: f64) -> f64 {
+/// (left) to `after` (right) near `at`, looking within `window` either side; None when the
+/// profile never crosses both levels there (the jump is smeared beyond the window).
+fn jump_width(snap: &Snapshot<1>, at: f64, before: f64, after: f64, window: f64) -> Option<f64> {
     let mut pts: Vec<(f64, f64)> = (0..snap.len())
         .map(|i| (snap.x[i][0], snap.rho[i]))
         .filter(|(x, _)| (x - at).abs() < window)
@@ -181,10 +181,7 @@ fn jump_width(snap: &Snapshot<1>, at: f64, before: f64, after: f64, window: f64)
             ((r0 - y) * (r1 - y) <= 0.0 && r0 != r1).then(|| x0 + (y - r0) / (r1 - r0) * (x1 - x0))
         })
     };
-    match (crossing(0.1), crossing(0.9)) {
-        (Some(a), Some(b)) => (b - a).abs(),
-        _ => f64::NAN,
-    }
+    Some((crossing(0.9)? - crossing(0.1)?).abs())
 }
 
 impl Problem<1> for ShockTube {
@@ -273,16 +270,19 @@ impl Problem<1> for ShockTube {
         if let Middle::Contact { speed } = waves.middle
             && (st.rho_l - st.rho_r).abs() > 0.05 * st.rho_l.max(st.rho_r)
         {
-            let w = jump_width(snap, self.x0 + speed * t, st.rho_l, st.rho_r, 0.05);
-            m.insert("contact_width".into(), w);
+            if let Some(w) = jump_width(snap, self.x0 + speed * t, st.rho_l, st.rho_r, 0.05) {
+                m.insert("contact_width".into(), w);
+            }
         }
         if let Wave::Shock { speed } = waves.right {
-            let w = jump_width(snap, self.x0 + speed * t, st.rho_r, self.right.rho, 0.05);
-            m.insert("shock_width".into(), w);
+            if let Some(w) = jump_width(snap, self.x0 + speed * t, st.rho_r, self.right.rho, 0.05) {
+                m.insert("shock_width".into(), w);
+            }
         }
         if let Wave::Shock { speed } = waves.left {
-            let w = jump_width(snap, self.x0 + speed * t, self.left.rho, st.rho_l, 0.05);
-            m.insert("shock_width_left".into(), w);
+            if let Some(w) = jump_width(snap, self.x0 + speed * t, self.left.rho, st.rho_l, 0.05) {
+                m.insert("shock_width_left".into(), w);
+            }
         }
         if self.centre_metric {
             // mean of the two particles nearest the centre (one each side for symmetric data)

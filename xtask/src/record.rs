@@ -59,11 +59,13 @@ pub struct RunRecord {
     /// IA particles (summed over evaluations) and evaluations that fell back to the kernel
     /// gradient, GSPH pairs done first order because reconstruction went non-positive.
     pub counters: sph::Counters,
-    /// Relative change of total energy between t = 0 and the end.
-    pub energy_drift: f64,
-    /// Conserved totals at t = 0 and at the end (mass, momentum, angular momentum, energy).
+    /// Relative change of total energy between t = 0 and the end; null when the end state
+    /// is not finite (a failed run).
+    pub energy_drift: Option<f64>,
+    /// Conserved totals at t = 0 and at the end (mass, momentum, angular momentum, energy);
+    /// the end is null when not finite.
     pub totals_start: sph::Totals,
-    pub totals_end: sph::Totals,
+    pub totals_end: Option<sph::Totals>,
     pub crate_version: String,
     pub git_commit: String,
     /// Snapshot paths relative to the run directory, in time order.

@@ -123,6 +123,8 @@ fn run_dim<const D: usize>(
         }
         let snap = sim.snapshot();
         metrics = problem.measure(&snap);
+        // JSON has no NaN: a metric that could not be formed is left out
+        metrics.retain(|_, v| v.is_finite());
         if let Some(dir) = out {
             let rel = format!("snapshots/t{t_out:.4}.csv");
             write_atomic(&dir.join(&rel), &snapshot_csv(&snap)?)?;
@@ -148,9 +150,19 @@ fn run_dim<const D: usize>(
             / (wall * threads as f64),
         pair_interactions_per_second: c.pairs as f64 / wall,
         counters: c,
-        energy_drift: (end_totals.energy - start_totals.energy) / start_totals.energy,
+        energy_drift: Some((end_totals.energy - start_totals.energy) / start_totals.energy)
+            .filter(|d| d.is_finite()),
         totals_start: start_totals,
-        totals_end: end_totals,
+        totals_end: Some(end_totals).filter(|t| {
+            let v = [
+                t.mass,
+                t.energy,
+                t.momentum[0],
+                t.momentum[1],
+                t.momentum[2],
+            ];
+            v.iter().all(|x| x.is_finite())
+        }),
         crate_version: env!("CARGO_PKG_VERSION").into(),
         git_commit: git_commit(),
         snapshots,
