@@ -267,21 +267,30 @@ impl Problem<1> for ShockTube {
         // widths of the contact and of the shocks: numerical viscosity made visible
         let waves = self.exact.waves();
         let st = self.exact.star;
-        if let Middle::Contact { speed } = waves.middle
-            && (st.rho_l - st.rho_r).abs() > 0.05 * st.rho_l.max(st.rho_r)
-        {
-            if let Some(w) = jump_width(snap, self.x0 + speed * t, st.rho_l, st.rho_r, 0.05) {
-                m.insert("contact_width".into(), w);
+        let contact = match waves.middle {
+            Middle::Contact { speed }
+                if (st.rho_l - st.rho_r).abs() > 0.05 * st.rho_l.max(st.rho_r) =>
+            {
+                Some((speed, st.rho_l, st.rho_r))
             }
-        }
-        if let Wave::Shock { speed } = waves.right {
-            if let Some(w) = jump_width(snap, self.x0 + speed * t, st.rho_r, self.right.rho, 0.05) {
-                m.insert("shock_width".into(), w);
-            }
-        }
-        if let Wave::Shock { speed } = waves.left {
-            if let Some(w) = jump_width(snap, self.x0 + speed * t, self.left.rho, st.rho_l, 0.05) {
-                m.insert("shock_width_left".into(), w);
+            _ => None,
+        };
+        let shock = |w: Wave, before: f64, after: f64| match w {
+            Wave::Shock { speed } => Some((speed, before, after)),
+            _ => None,
+        };
+        for (name, jump) in [
+            ("contact_width", contact),
+            ("shock_width", shock(waves.right, st.rho_r, self.right.rho)),
+            (
+                "shock_width_left",
+                shock(waves.left, self.left.rho, st.rho_l),
+            ),
+        ] {
+            if let Some((speed, a, b)) = jump
+                && let Some(w) = jump_width(snap, self.x0 + speed * t, a, b, 0.05)
+            {
+                m.insert(name.into(), w);
             }
         }
         if self.centre_metric {
