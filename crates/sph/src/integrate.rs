@@ -195,6 +195,8 @@ pub struct Simulation<const D: usize> {
     dt_next: f64,
     /// Step of the last completed kick-drift (the MUSCL shift uses it).
     dt_last: f64,
+    /// Step at which particles were last sorted by cell.
+    reordered_at: Option<u64>,
     counters: Counters,
 }
 
@@ -266,6 +268,7 @@ impl<const D: usize> Simulation<D> {
             step: 0,
             dt_next: 0.0,
             dt_last: 0.0,
+            reordered_at: None,
             counters: Counters::default(),
         };
         for x in &mut sim.x {
@@ -407,8 +410,9 @@ impl<const D: usize> Simulation<D> {
     /// Neighbours, h and density, equation of state, gradients, forces and the next
     /// timestep, all from the current positions and the predicted velocities and energies.
     fn evaluate(&mut self) -> Result<(), FailureReason> {
-        if self.step.is_multiple_of(REORDER_EVERY) {
+        if self.step.is_multiple_of(REORDER_EVERY) && self.reordered_at != Some(self.step) {
             self.reorder();
+            self.reordered_at = Some(self.step);
         }
         self.density()?;
         self.gradients();
