@@ -492,19 +492,15 @@ impl<const D: usize> CellGrid<D> {
                 // With IMAGES (>= 5 cells on periodic axes) a wrapped cell is never adjacent in
                 // index to the others, so each run has a single image shift.
                 let mut runs = [(0usize, 0usize, 0.0f64); 3];
-                let mut nruns = 0;
-                for q in 0..ncand[0] {
-                    let c = cand[0][q];
-                    if outer2 + gap2[0][q] >= rmax2 {
-                        continue;
-                    }
-                    if nruns > 0 && runs[nruns - 1].1 + 1 == c {
-                        runs[nruns - 1].1 = c;
-                    } else {
-                        runs[nruns] = (c, c, shift[0][q]);
-                        nruns += 1;
-                    }
-                }
+                let n0 = ncand[0];
+                let nruns = axis0_runs(
+                    &cand[0][..n0],
+                    &gap2[0][..n0],
+                    &shift[0][..n0],
+                    outer2,
+                    rmax2,
+                    &mut runs,
+                );
                 for &(a, b, sh0) in &runs[..nruns] {
                     let s0 = self.cell_start[base + a] as usize;
                     let s1 = self.cell_start[base + b + 1] as usize;
@@ -529,18 +525,8 @@ impl<const D: usize> CellGrid<D> {
                     slab.used += w;
                 }
             }
-            // Odometer over axes 1..D, axis 1 fastest: ascending cell ids.
-            let mut k = 1;
-            loop {
-                if k >= D {
-                    return;
-                }
-                idx[k] += 1;
-                if idx[k] < ncand[k] {
-                    break;
-                }
-                idx[k] = 0;
-                k += 1;
+            if !next_cell(&mut idx, &ncand) {
+                return;
             }
         }
     }
@@ -719,42 +705,29 @@ impl<const D: usize> CellGrid<D> {
                 sh[k] = shift[k][idx[k]];
             }
             if outer2 < q.ri2 {
-                // Consecutive cells along axis 0 are consecutive slots; with IMAGES a wrapped
-                // cell is never adjacent in index to the others, so each run has one shift.
                 let mut runs = [(0usize, 0usize, 0.0f64); STENCIL];
-                let mut nruns = 0;
-                for p in 0..len[0] {
-                    if outer2 + gap2[0][p] >= q.ri2 {
-                        continue;
-                    }
-                    let c = cell[0][p];
-                    if nruns > 0 && runs[nruns - 1].1 + 1 == c {
-                        runs[nruns - 1].1 = c;
-                    } else {
-                        runs[nruns] = (c, c, shift[0][p]);
-                        nruns += 1;
-                    }
-                }
+                let n0 = len[0];
+                let nruns = axis0_runs(
+                    &cell[0][..n0],
+                    &gap2[0][..n0],
+                    &shift[0][..n0],
+                    outer2,
+                    q.ri2,
+                    &mut runs,
+                );
                 for &(a, b, sh0) in &runs[..nruns] {
                     sh[0] = sh0;
-                    let s0 = self.cell_start[base + a] as usize;
-                    let s1 = self.cell_start[base + b + 1] as usize;
-                    if s0 < s1 {
-                        self.scan::<IMAGES, ONE_WAY>(q, &sh, s0..s1, metric, slab);
-                    }
+                    self.scan_cells::<IMAGES, ONE_WAY>(
+                        q,
+                        &sh,
+                        base + a..base + b + 1,
+                        metric,
+                        slab,
+                    );
                 }
             }
-            let mut k = 1;
-            loop {
-                if k >= D {
-                    return;
-                }
-                idx[k] += 1;
-                if idx[k] < len[k] {
-                    break;
-                }
-                idx[k] = 0;
-                k += 1;
+            if !next_cell(&mut idx, &len) {
+                return;
             }
         }
     }
@@ -800,25 +773,35 @@ impl<const D: usize> CellGrid<D> {
                     if IMAGES {
                         sh[0] = self.shift(0, unwrap);
                     }
-                    let s0 = self.cell_start[base + a] as usize;
-                    let s1 = self.cell_start[base + b + 1] as usize;
-                    if s0 < s1 {
-                        self.scan::<IMAGES, ONE_WAY>(q, &sh, s0..s1, metric, slab);
-                    }
+                    self.scan_cells::<IMAGES, ONE_WAY>(
+                        q,
+                        &sh,
+                        base + a..base + b + 1,
+                        metric,
+                        slab,
+                    );
                 }
             }
-            let mut k = 1;
-            loop {
-                if k >= D {
-                    return;
-                }
-                idx[k] += 1;
-                if idx[k] < len[k] {
-                    break;
-                }
-                idx[k] = 0;
-                k += 1;
+            if !next_cell(&mut idx, &len) {
+                return;
             }
+        }
+    }
+
+    /// [`CellGrid::scan`] the slots of the consecutive cells `cells` of one row, if any.
+    #[inline(always)]
+    fn scan_cells<const IMAGES: bool, const ONE_WAY: bool>(
+        &self,
+        q: &Query<'_, D>,
+        sh: &[f64; D],
+        cells: std::ops::Range<usize>,
+        metric: &Metric<D>,
+        slab: &mut Slab,
+    ) {
+        let s0 = self.cell_start[cells.start] as usize;
+        let s1 = self.cell_start[cells.end] as usize;
+        if s0 < s1 {
+            self.scan::<IMAGES, ONE_WAY>(q, sh, s0..s1, metric, slab);
         }
     }
 
@@ -902,6 +885,48 @@ impl AxisCells {
         };
         (c, c as i64 + unwrap)
     }
+}
+
+/// Odometer over axes `1..D` (axis 1 fastest, so cell ids ascend): step `idx` to the next
+/// combination below `len`; false once every combination has been visited.
+#[inline(always)]
+fn next_cell<const D: usize>(idx: &mut [usize; D], len: &[usize; D]) -> bool {
+    for k in 1..D {
+        idx[k] += 1;
+        if idx[k] < len[k] {
+            return true;
+        }
+        idx[k] = 0;
+    }
+    false
+}
+
+/// The axis-0 candidate cells `cell` (ascending), less those with
+/// `outer2 + gap2 >= reach2`, merged into runs `(first, last, image shift)` of consecutive cells:
+/// consecutive cells are consecutive slots. A wrapped cell (the only kind with a nonzero shift,
+/// when shifts are used) is never adjacent in index to the others, so each run has one shift.
+#[inline(always)]
+fn axis0_runs(
+    cell: &[usize],
+    gap2: &[f64],
+    shift: &[f64],
+    outer2: f64,
+    reach2: f64,
+    runs: &mut [(usize, usize, f64)],
+) -> usize {
+    let mut nruns = 0;
+    for ((&c, &g), &s) in cell.iter().zip(gap2).zip(shift) {
+        if outer2 + g >= reach2 {
+            continue;
+        }
+        if nruns > 0 && runs[nruns - 1].1 + 1 == c {
+            runs[nruns - 1].1 = c;
+        } else {
+            runs[nruns] = (c, c, s);
+            nruns += 1;
+        }
+    }
+    nruns
 }
 
 /// `|(a - b) - shift|^2` as a sum of squares in axis order. With `shift` the image shift the
@@ -1275,13 +1300,7 @@ impl<const D: usize> CellGrid<D> {
                 out.offsets[i + 1] += out.offsets[i];
             }
             out.indices.resize(out.offsets[n], 0);
-            let mut dst: Vec<&mut [u32]> = Vec::with_capacity(chunks.len());
-            let mut rest = &mut out.indices[..];
-            for slab in chunks {
-                let (head, tail) = rest.split_at_mut(slab.used);
-                dst.push(head);
-                rest = tail;
-            }
+            let dst = split_lens(&mut out.indices, chunks.iter().map(|s| s.used));
             dst.into_par_iter()
                 .zip(chunks.par_iter())
                 .for_each(|(d, s)| d.copy_from_slice(&s.data[..s.used]));
@@ -1325,14 +1344,10 @@ impl<const D: usize> CellGrid<D> {
         }
         out.indices.resize(out.offsets[n], 0);
         let offsets = &out.offsets;
-        let mut dst: Vec<&mut [u32]> = Vec::with_capacity(chunks.len());
-        let mut rest = &mut out.indices[..];
-        for c in 0..chunks.len() {
-            let len = offsets[((c + 1) * CHUNK).min(n)] - offsets[c * CHUNK];
-            let (head, tail) = rest.split_at_mut(len);
-            dst.push(head);
-            rest = tail;
-        }
+        let dst = split_lens(
+            &mut out.indices,
+            (0..chunks.len()).map(|c| offsets[((c + 1) * CHUNK).min(n)] - offsets[c * CHUNK]),
+        );
         let (start, sources) = (&*start, &*sources);
         dst.into_par_iter()
             .zip(chunks.par_iter())
@@ -1360,6 +1375,18 @@ impl<const D: usize> CellGrid<D> {
                 d[done..].copy_from_slice(&s.data[read..read + end - done]);
             });
     }
+}
+
+/// Split `v` into consecutive parts of lengths `lens` (one per chunk).
+fn split_lens(v: &mut [u32], lens: impl ExactSizeIterator<Item = usize>) -> Vec<&mut [u32]> {
+    let mut dst = Vec::with_capacity(lens.len());
+    let mut rest = v;
+    for len in lens {
+        let (head, tail) = rest.split_at_mut(len);
+        dst.push(head);
+        rest = tail;
+    }
+    dst
 }
 
 /// O(N^2) oracle with the same contract as [`build_lists`] (for tests).
