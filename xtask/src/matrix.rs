@@ -709,11 +709,9 @@ mod tests {
     fn record(c: &Case, metrics: &[(&str, f64)], failure: Option<FailureRecord>) -> RunRecord {
         let totals = sph::Totals {
             mass: 1.0,
-            momentum: [0.0; 3],
-            angular_momentum: [0.0; 3],
-            kinetic: 0.0,
             internal: 1.0,
             energy: 1.0,
+            ..Default::default()
         };
         RunRecord {
             spec: RunSpec {

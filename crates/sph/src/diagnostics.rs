@@ -3,7 +3,7 @@
 use crate::domain::Vector;
 use crate::integrate::cross3;
 
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Totals {
     pub mass: f64,
     /// Linear momentum (components beyond the dimension are zero).
@@ -18,14 +18,7 @@ pub struct Totals {
 impl Totals {
     /// Sums in particle order (deterministic).
     pub fn of<const D: usize>(x: &[Vector<D>], v: &[Vector<D>], m: &[f64], u: &[f64]) -> Self {
-        let mut t = Totals {
-            mass: 0.0,
-            momentum: [0.0; 3],
-            angular_momentum: [0.0; 3],
-            kinetic: 0.0,
-            internal: 0.0,
-            energy: 0.0,
-        };
+        let mut t = Totals::default();
         for i in 0..x.len() {
             t.mass += m[i];
             for (k, vk) in v[i].iter().enumerate() {
