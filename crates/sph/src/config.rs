@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::kernel::{Kernel, QuinticSpline, ball_factor};
+use crate::kernel::{Kernel, with_kernel};
 use std::fmt;
 use thiserror::Error;
 
@@ -39,6 +39,20 @@ pub enum LimiterKind {
     VanAlbada,
     VanLeer,
     Superbee,
+}
+
+/// Smoothing kernel (all with h as the support radius).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum KernelKind {
+    /// Schoenberg M6 quintic spline.
+    Quintic,
+    /// Schoenberg M4 cubic spline.
+    Cubic,
+    /// Wendland C2.
+    WendlandC2,
+    /// Wendland C4.
+    WendlandC4,
 }
 
 impl SchemeKind {
@@ -83,6 +97,34 @@ impl LimiterKind {
     }
 }
 
+impl KernelKind {
+    pub const ALL: &'static [KernelKind] = &[
+        KernelKind::Quintic,
+        KernelKind::Cubic,
+        KernelKind::WendlandC2,
+        KernelKind::WendlandC4,
+    ];
+    pub fn name(self) -> &'static str {
+        match self {
+            KernelKind::Quintic => "quintic",
+            KernelKind::Cubic => "cubic",
+            KernelKind::WendlandC2 => "wendland-c2",
+            KernelKind::WendlandC4 => "wendland-c4",
+        }
+    }
+
+    /// The self term's share of the neighbour number, A_d sigma_d w(0), in `dim` dimensions:
+    /// a neighbour number at or below it has no smoothing-length solution.
+    pub fn min_neighbours(self, dim: usize) -> f64 {
+        with_kernel!(self, |k| match dim {
+            1 => k.self_neighbours::<1>(),
+            2 => k.self_neighbours::<2>(),
+            3 => k.self_neighbours::<3>(),
+            _ => panic!("1, 2 or 3 dimensions"),
+        })
+    }
+}
+
 macro_rules! parse_by_name {
     ($t:ty, $what:literal) => {
         impl std::str::FromStr for $t {
@@ -113,6 +155,7 @@ macro_rules! parse_by_name {
 parse_by_name!(SchemeKind, "scheme");
 parse_by_name!(GradientKind, "gradient");
 parse_by_name!(LimiterKind, "limiter");
+parse_by_name!(KernelKind, "kernel");
 
 /// Everything the solver needs besides the initial state.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -120,6 +163,8 @@ parse_by_name!(LimiterKind, "limiter");
 pub struct SolverConfig {
     pub scheme: SchemeKind,
     pub gradient: GradientKind,
+    /// Smoothing kernel (quintic spline by default).
+    pub kernel: KernelKind,
     /// MUSCL limiter, GSPH only (None there means van Leer).
     pub limiter: Option<LimiterKind>,
     /// GSPH: grad-h (Omega) factors in the pair terms (physics.md §4.1); off by default.
@@ -152,6 +197,7 @@ impl Default for SolverConfig {
         Self {
             scheme: SchemeKind::Ssph,
             gradient: GradientKind::Std,
+            kernel: KernelKind::Quintic,
             limiter: None,
             gsph_gradh: false,
             ia_gradh: false,
@@ -181,22 +227,21 @@ impl SolverConfig {
     /// Check values and return the neighbour number for `dim`.
     pub fn validate(&self, dim: usize) -> Result<f64, ConfigError> {
         let n = self.neighbours.unwrap_or_else(|| default_neighbours(dim));
-        let bad = |name: &'static str, value: f64, need: &'static str| ConfigError::Invalid {
+        let bad = |name: &'static str, value: f64, need: &str| ConfigError::Invalid {
             name,
             value,
-            need,
+            need: need.to_string(),
         };
         // the self term alone is A_d sigma_d w(0) neighbours' worth: fewer has no h solution
-        let min = ball_factor(dim) * QuinticSpline::sigma(dim) * QuinticSpline.shape(0.0).0;
+        let min = self.kernel.min_neighbours(dim);
         if !(n.is_finite() && n > min) {
             return Err(ConfigError::Invalid {
                 name: "neighbours",
                 value: n,
-                need: match dim {
-                    1 => "more than 3.3 (the self term's share in 1D)",
-                    2 => "more than 8.7 (the self term's share in 2D)",
-                    _ => "more than 19.8 (the self term's share in 3D)",
-                },
+                need: format!(
+                    "more than {min:.1} for the {} kernel in {dim}D (the self term's share)",
+                    self.kernel
+                ),
             });
         }
         if !(self.cfl.is_finite() && self.cfl > 0.0 && self.cfl <= 1.0) {
@@ -258,7 +303,7 @@ pub enum ConfigError {
     Invalid {
         name: &'static str,
         value: f64,
-        need: &'static str,
+        need: String,
     },
     #[error("invalid initial state: {0}")]
     State(String),
@@ -286,5 +331,90 @@ mod tests {
         assert!(cfg.validate(1).unwrap_err().to_string().contains("cfl"));
         let parsed: Result<SolverConfig, _> = serde_json::from_str(r#"{"cfl": 0.2, "nope": 1}"#);
         assert!(parsed.is_err());
+    }
+
+    #[test]
+    fn kernel_names_parse_and_serialise() {
+        assert_eq!(SolverConfig::default().kernel, KernelKind::Quintic);
+        for &k in KernelKind::ALL {
+            assert_eq!(k.name().parse::<KernelKind>().unwrap(), k);
+            assert_eq!(k.to_string(), k.name());
+            let json = serde_json::to_string(&k).unwrap();
+            assert_eq!(json, format!("\"{}\"", k.name()));
+            assert_eq!(serde_json::from_str::<KernelKind>(&json).unwrap(), k);
+        }
+        let e = "wendland".parse::<KernelKind>().unwrap_err().to_string();
+        assert!(
+            e.contains("unknown kernel") && e.contains("wendland-c4"),
+            "{e}"
+        );
+        let cfg: SolverConfig = serde_json::from_str(r#"{"kernel": "wendland-c2"}"#).unwrap();
+        assert_eq!(cfg.kernel, KernelKind::WendlandC2);
+    }
+
+    #[test]
+    fn too_few_neighbours_rejected_for_every_kernel() {
+        // A_d sigma_d w(0) worked by hand; w(0) = 22/81 for the quintic, 1 for the others
+        let expected = [
+            (
+                KernelKind::Quintic,
+                [3.3, 15309.0 * 22.0 / (478.0 * 81.0), 19.8],
+            ),
+            (KernelKind::Cubic, [8.0 / 3.0, 40.0 / 7.0, 32.0 / 3.0]),
+            (KernelKind::WendlandC2, [2.5, 7.0, 14.0]),
+            (KernelKind::WendlandC4, [3.0, 9.0, 20.625]),
+        ];
+        for (kernel, mins) in expected {
+            for (d, &want) in mins.iter().enumerate() {
+                let dim = d + 1;
+                let min = kernel.min_neighbours(dim);
+                assert!(
+                    (min - want).abs() < 1e-12 * want,
+                    "{kernel} {dim}D: {min} vs {want}"
+                );
+                let cfg = |n: f64| SolverConfig {
+                    kernel,
+                    neighbours: Some(n),
+                    ..Default::default()
+                };
+                let e = cfg(0.999 * min).validate(dim).unwrap_err();
+                assert!(matches!(
+                    e,
+                    ConfigError::Invalid {
+                        name: "neighbours",
+                        ..
+                    }
+                ));
+                let msg = e.to_string();
+                assert!(
+                    msg.contains(&format!("the {} kernel in {dim}D", kernel.name()))
+                        && msg.contains(&format!("more than {min:.1}")),
+                    "{msg}"
+                );
+                assert!(
+                    cfg(min).validate(dim).is_err(),
+                    "{kernel} {dim}D at the bound"
+                );
+                assert_eq!(cfg(1.001 * min).validate(dim).unwrap(), 1.001 * min);
+                // the defaults (7 / 32 / 128) suit every kernel
+                let def = SolverConfig {
+                    kernel,
+                    ..Default::default()
+                };
+                assert_eq!(def.validate(dim).unwrap(), default_neighbours(dim));
+            }
+        }
+        let msg = SolverConfig {
+            neighbours: Some(5.0),
+            ..Default::default()
+        }
+        .validate(2)
+        .unwrap_err()
+        .to_string();
+        assert_eq!(
+            msg,
+            "invalid neighbours = 5: need more than 8.7 for the quintic kernel in 2D \
+             (the self term's share)"
+        );
     }
 }

@@ -50,8 +50,8 @@ impl<K: Kernel, const D: usize> PairGradient<D> for KernelGradient<'_, K> {
         }
         let inv_r = 1.0 / r;
         let (si, sj) = (self.scale[i], self.scale[j]);
-        let gi = si[1] * self.kernel.shape(r * si[0]).1 * inv_r;
-        let gj = sj[1] * self.kernel.shape(r * sj[0]).1 * inv_r;
+        let gi = si[1] * self.kernel.shape::<D>(r * si[0]).1 * inv_r;
+        let gj = sj[1] * self.kernel.shape::<D>(r * sj[0]).1 * inv_r;
         (dx * gi, dx * gj)
     }
 }

@@ -9,7 +9,7 @@ use crate::domain::{Domain, Vector};
 use crate::gradient::{
     IaGradient, KernelGradient, Moments, PairGradient, TauWeights, kernel_scale, moments,
 };
-use crate::kernel::{Kernel, QuinticSpline, ball_factor};
+use crate::kernel::{Kernel, ball_factor, with_kernel};
 use crate::limiter::{FirstOrder, Minmod, Superbee, VanAlbada, VanLeer};
 use crate::neighbours::{CellGrid, NeighbourList, build_lists};
 use crate::particles::{Particles, Snapshot};
@@ -159,7 +159,6 @@ pub struct Simulation<const D: usize> {
     n_ngb: f64,
     gamma: f64,
     domain: Domain<D>,
-    kernel: QuinticSpline,
     pool: rayon::ThreadPool,
     threads: usize,
     // evolved state (v, u hold the half-step values between the two kicks)
@@ -213,7 +212,7 @@ impl<const D: usize> Simulation<D> {
             return Err(ConfigError::Invalid {
                 name: "gamma",
                 value: gamma,
-                need: "gamma > 1",
+                need: "gamma > 1".into(),
             });
         }
         state.check().map_err(ConfigError::State)?;
@@ -238,7 +237,6 @@ impl<const D: usize> Simulation<D> {
             n_ngb,
             gamma,
             domain,
-            kernel: QuinticSpline,
             pool,
             threads,
             vp: state.v.clone(),
@@ -458,6 +456,11 @@ impl<const D: usize> Simulation<D> {
     /// Solve every h, redoing the neighbour search for particles whose h outgrew its radius;
     /// then densities, grad-h terms, the scheme's pressure and the sound speed.
     fn density(&mut self) -> Result<(), FailureReason> {
+        with_kernel!(self.cfg.kernel, |kernel| self.density_with(kernel))
+    }
+
+    /// [`Self::density`] with the run's kernel.
+    fn density_with<K: Kernel>(&mut self, kernel: K) -> Result<(), FailureReason> {
         let rmax = self.domain.max_periodic_radius();
         for (s, &h) in self.search.iter_mut().zip(&self.h) {
             *s = SEARCH_FACTOR * h;
@@ -485,7 +488,7 @@ impl<const D: usize> Simulation<D> {
                 &self.search,
                 &self.list,
                 &self.domain,
-                &self.kernel,
+                &kernel,
             );
             let (n_ngb, tol) = (self.n_ngb, self.cfg.h_tolerance);
             let dens = &mut self.dens;
@@ -577,6 +580,11 @@ impl<const D: usize> Simulation<D> {
     /// gradients, grad rho / grad P / grad v for GSPH reconstruction, grad v for the Balsara
     /// switch. All with the run's gradient operator, in difference form.
     fn gradients(&mut self) {
+        with_kernel!(self.cfg.kernel, |kernel| self.gradients_with(kernel))
+    }
+
+    /// [`Self::gradients`] with the run's kernel.
+    fn gradients_with<K: Kernel>(&mut self, kernel: K) {
         let ia = match self.cfg.gradient {
             GradientKind::Std => TauWeights::Kernel,
             GradientKind::JIa => TauWeights::Neighbour,
@@ -601,7 +609,7 @@ impl<const D: usize> Simulation<D> {
             &self.vp,
             &self.list,
             &self.domain,
-            &self.kernel,
+            &kernel,
         );
         let kappa_max = self.cfg.kappa_max;
         let out = &mut self.moments;
@@ -653,6 +661,11 @@ impl<const D: usize> Simulation<D> {
     }
 
     fn forces(&mut self) {
+        with_kernel!(self.cfg.kernel, |kernel| self.forces_with(kernel))
+    }
+
+    /// [`Self::forces`] with the run's kernel.
+    fn forces_with<K: Kernel>(&mut self, kernel: K) {
         let inp = PairInput {
             x: &self.x,
             v: &self.vp,
@@ -677,11 +690,12 @@ impl<const D: usize> Simulation<D> {
         };
         let beta = self.cfg.beta;
         for (s, &h) in self.kscale.iter_mut().zip(&self.h) {
-            *s = kernel_scale::<_, D>(&self.kernel, h);
+            *s = kernel_scale::<_, D>(&kernel, h);
         }
         let kscale = &self.kscale;
-        let (pool, out, kernel) = (&self.pool, &mut self.force, self.kernel);
-        // one match per pass; each arm runs a loop monomorphised for its combination
+        let (pool, out) = (&self.pool, &mut self.force);
+        // one match per pass (and one on the kernel in `forces`); each arm runs a loop
+        // monomorphised for its combination
         let ia = self.cfg.gradient != GradientKind::Std;
         macro_rules! with_gradient {
             ($scheme:expr) => {
@@ -874,15 +888,6 @@ mod tests {
             gamma: sim.gamma,
             dt: sim.dt_last,
         };
-        let scale: Vec<[f64; 2]> = sim
-            .h
-            .iter()
-            .map(|&h| kernel_scale::<_, 2>(&QuinticSpline, h))
-            .collect();
-        let grad = KernelGradient {
-            kernel: QuinticSpline,
-            scale: &scale,
-        };
         let mut star = Vec::new();
         pair_states(&sim.pool, &inp, &lim, &mut star);
         let scheme = Gsph {
@@ -891,7 +896,18 @@ mod tests {
             star: &star,
         };
         let mut out = Vec::new();
-        gather_forces(&sim.pool, &inp, &scheme, &grad, &mut out);
+        with_kernel!(sim.cfg.kernel, |kernel| {
+            let scale: Vec<[f64; 2]> = sim
+                .h
+                .iter()
+                .map(|&h| kernel_scale::<_, 2>(&kernel, h))
+                .collect();
+            let grad = KernelGradient {
+                kernel,
+                scale: &scale,
+            };
+            gather_forces(&sim.pool, &inp, &scheme, &grad, &mut out)
+        });
         out
     }
 

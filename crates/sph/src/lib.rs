@@ -1,5 +1,6 @@
-//! sphbench particle solver: Standard SPH with grad-h, quintic-spline kernel, constant
-//! neighbour number, KDK leap-frog, and an exact Riemann solver.
+//! sphbench particle solver: Standard SPH with grad-h, a run-time choice of kernel (quintic
+//! spline by default, cubic spline, Wendland C2 or C4), constant neighbour number, KDK
+//! leap-frog, and an exact Riemann solver.
 //!
 //! Results do not depend on the thread count: every pass is a per-particle gather over a
 //! neighbour list in fixed order, and reductions run sequentially in particle order.
@@ -21,7 +22,7 @@ pub mod rng;
 pub mod scheme;
 pub mod smoothing;
 
-pub use config::{ConfigError, GradientKind, LimiterKind, SchemeKind, SolverConfig};
+pub use config::{ConfigError, GradientKind, KernelKind, LimiterKind, SchemeKind, SolverConfig};
 pub use diagnostics::Totals;
 pub use domain::{Domain, Vector};
 pub use integrate::{Counters, Failure, FailureReason, Simulation, Status};

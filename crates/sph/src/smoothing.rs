@@ -32,7 +32,7 @@ pub struct Density {
 impl Density {
     /// Grad-h factor f = [1 + h/(d rho) d rho/dh]^-1 (Springel & Hernquist 2002, with 3 -> d).
     ///
-    /// When the support is nearly empty (the last neighbour sits at q ~ 1, where the quintic's
+    /// When the support is nearly empty (the last neighbour sits at q ~ 1, where the kernel's
     /// slope vanishes) rho h^d is flat in h and f diverges; Omega = 1/f is then floored at
     /// [`OMEGA_MIN`]. On lattices and across 4:1 density steps Omega stays within [0.8, 1.1].
     pub fn gradh<const D: usize>(&self) -> f64 {
@@ -86,7 +86,7 @@ pub fn solve_h<K: Kernel, const D: usize>(
 ) -> Density {
     let sigma = kernel.norm::<D>(1.0);
     let target = w_self * n_ngb / ball_factor(D) / sigma;
-    let w0 = kernel.shape(0.0).0;
+    let w0 = kernel.shape::<D>(0.0).0;
     // With W = sigma h^-d w(q): g(h) = rho h^d / sigma - target = sum_j w_j w(r_j/h) - target,
     // increasing in h, with g(0+) < 0 because w(0) < N_ngb / (A_d sigma_d) (checked by
     // SolverConfig::validate).
@@ -97,7 +97,7 @@ pub fn solve_h<K: Kernel, const D: usize>(
         for n in near {
             let q = n.r * inv_h;
             if q < 1.0 {
-                let (w, dw) = kernel.shape(q);
+                let (w, dw) = kernel.shape::<D>(q);
                 let wj = weight(n.j as usize);
                 sw += wj * w;
                 sqdw += wj * q * dw;
@@ -173,7 +173,8 @@ pub fn solve_h<K: Kernel, const D: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kernel::QuinticSpline;
+    use crate::config::KernelKind;
+    use crate::kernel::with_kernel;
     use crate::neighbours::{CellGrid, build_lists};
 
     fn lattice_2d(n: usize) -> (Vec<Vector<2>>, Domain<2>) {
@@ -193,8 +194,8 @@ mod tests {
         )
     }
 
-    #[test]
-    fn lattice_h_matches_neighbour_number_and_gradh_near_one() {
+    /// h solve on a 24^2 lattice with 32 neighbours, for `k`.
+    fn lattice_check<K: Kernel>(k: &K, name: &str) {
         let n = 24;
         let (x, domain) = lattice_2d(n);
         let dx = 1.0 / n as f64;
@@ -204,22 +205,36 @@ mod tests {
         let mut list = NeighbourList::default();
         build_lists(&mut grid, &x, &search, &domain, &mut list);
         let mut buf = Vec::new();
-        let k = QuinticSpline;
         for i in [0, 77, 300] {
             gather(i, &x, &list, &domain, &mut buf);
             // start 30% off
-            let d = solve_h(&k, &buf, |_| m, m, 2.2 * dx, 4.0 * dx, 32.0, 1e-10);
-            assert_eq!(d.status, HStatus::Converged);
+            let d = solve_h(k, &buf, |_| m, m, 2.2 * dx, 4.0 * dx, 32.0, 1e-10);
+            assert_eq!(d.status, HStatus::Converged, "{name}");
             // the continuum answer is h = sqrt(32/pi) dx = 3.192 dx; the lattice sum deviates slightly
-            assert!((d.h / dx - 3.192).abs() < 0.03, "h/dx = {}", d.h / dx);
-            assert!((d.rho - 1.0).abs() < 0.01, "rho = {}", d.rho);
+            assert!(
+                (d.h / dx - 3.192).abs() < 0.03,
+                "{name}: h/dx = {}",
+                d.h / dx
+            );
+            assert!((d.rho - 1.0).abs() < 0.01, "{name}: rho = {}", d.rho);
             assert!((d.rho * d.h * d.h - m * 32.0 / std::f64::consts::PI).abs() < 1e-9 * m);
-            assert!((d.gradh::<2>() - 1.0).abs() < 0.02);
-            assert!(d.iterations < 20);
+            let f = d.gradh::<2>();
+            assert!((f - 1.0).abs() < 0.02, "{name}: grad-h factor {f}");
+            assert!(d.iterations < 20, "{name}: {} iterations", d.iterations);
         }
         // a too-small search radius is reported, not hidden
         gather(5, &x, &list, &domain, &mut buf);
-        let d = solve_h(&k, &buf, |_| m, m, 2.0 * dx, 2.0 * dx, 32.0, 1e-10);
-        assert!(matches!(d.status, HStatus::NeedsRadius(r) if r > 2.0 * dx));
+        let d = solve_h(k, &buf, |_| m, m, 2.0 * dx, 2.0 * dx, 32.0, 1e-10);
+        assert!(
+            matches!(d.status, HStatus::NeedsRadius(r) if r > 2.0 * dx),
+            "{name}"
+        );
+    }
+
+    #[test]
+    fn lattice_h_matches_neighbour_number_and_gradh_near_one() {
+        for &kind in KernelKind::ALL {
+            with_kernel!(kind, |k| lattice_check(&k, kind.name()));
+        }
     }
 }

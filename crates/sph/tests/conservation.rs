@@ -2,7 +2,8 @@
 
 use sph::rng::Lcg;
 use sph::{
-    Domain, GradientKind, LimiterKind, Particles, SchemeKind, Simulation, SolverConfig, Vector,
+    Domain, GradientKind, KernelKind, LimiterKind, Particles, SchemeKind, Simulation, SolverConfig,
+    Vector,
 };
 
 /// Random positions in a periodic unit box, random velocities, energies and masses
@@ -42,27 +43,37 @@ fn two_density_set<const D: usize>(n: usize, seed: u64) -> (Particles<D>, Domain
     (p, domain)
 }
 
-/// Every scheme x gradient (x limiter for GSPH, with first order).
+/// Every kernel x scheme x gradient (x limiter for GSPH, with first order).
 fn all_configs() -> Vec<SolverConfig> {
     let mut out = Vec::new();
-    for &scheme in SchemeKind::ALL {
-        for &gradient in GradientKind::ALL {
-            let limiters: Vec<Option<LimiterKind>> = if scheme == SchemeKind::Gsph {
-                LimiterKind::ALL.iter().map(|&l| Some(l)).collect()
-            } else {
-                vec![None]
-            };
-            for limiter in limiters {
-                out.push(SolverConfig {
-                    scheme,
-                    gradient,
-                    limiter,
-                    ..Default::default()
-                });
+    for &kernel in KernelKind::ALL {
+        for &scheme in SchemeKind::ALL {
+            for &gradient in GradientKind::ALL {
+                let limiters: Vec<Option<LimiterKind>> = if scheme == SchemeKind::Gsph {
+                    LimiterKind::ALL.iter().map(|&l| Some(l)).collect()
+                } else {
+                    vec![None]
+                };
+                for limiter in limiters {
+                    out.push(SolverConfig {
+                        kernel,
+                        scheme,
+                        gradient,
+                        limiter,
+                        ..Default::default()
+                    });
+                }
             }
         }
     }
     out
+}
+
+fn describe<const D: usize>(cfg: &SolverConfig) -> String {
+    format!(
+        "D={D} {} {} {} {:?}",
+        cfg.kernel, cfg.scheme, cfg.gradient, cfg.limiter
+    )
 }
 
 fn check<const D: usize>(n: usize, cfg: &SolverConfig) {
@@ -74,7 +85,7 @@ fn check_set<const D: usize>(set: (Particles<D>, Domain<D>), cfg: &SolverConfig)
     let (p, domain) = set;
     let n = p.len();
     let (v, m) = (p.v.clone(), p.m.clone());
-    let what = format!("D={D} {} {} {:?}", cfg.scheme, cfg.gradient, cfg.limiter);
+    let what = describe::<D>(cfg);
     let sim = Simulation::new(p, domain, 5.0 / 3.0, cfg).unwrap_or_else(|e| panic!("{what}: {e}"));
     let (a, dudt) = sim.rates();
     let mut mom = Vector::<D>::zeros();
@@ -91,7 +102,6 @@ fn check_set<const D: usize>(set: (Particles<D>, Domain<D>), cfg: &SolverConfig)
         mom_scale > 0.0 && de_scale > 0.0,
         "forces vanish: test would be empty"
     );
-    let what = format!("D={D} {} {} {:?}", cfg.scheme, cfg.gradient, cfg.limiter);
     assert!(
         mom.norm() < 1e-13 * mom_scale,
         "{what}: momentum {mom:?} vs {mom_scale}"
@@ -103,11 +113,14 @@ fn check_set<const D: usize>(set: (Particles<D>, Domain<D>), cfg: &SolverConfig)
 }
 
 #[test]
-fn every_scheme_and_gradient_conserves_momentum_and_energy() {
+fn every_kernel_scheme_and_gradient_conserves_momentum_and_energy() {
     for cfg in all_configs() {
         check::<1>(200, &cfg);
         check::<2>(600, &cfg);
-        check::<3>(3000, &cfg);
+        // 3D costs ~20x 2D and runs the same pair code: the quintic covers it
+        if cfg.kernel == KernelKind::Quintic {
+            check::<3>(3000, &cfg);
+        }
     }
 }
 
@@ -159,4 +172,39 @@ fn results_independent_of_thread_count() {
     };
     let (a, b) = (run(1), run(2));
     assert_eq!(a, b, "1 and 2 threads must agree bit for bit");
+}
+
+/// A short 2D SSPH run keeps the total momentum to round-off with every kernel.
+#[test]
+fn short_ssph_run_conserves_momentum_for_every_kernel() {
+    for &kernel in KernelKind::ALL {
+        let (p, domain) = two_density_set::<2>(600, 11);
+        let scale: f64 = p.m.iter().zip(&p.v).map(|(m, v)| m * v.norm()).sum();
+        let cfg = SolverConfig {
+            kernel,
+            ..Default::default()
+        };
+        let mut sim = Simulation::new(p, domain, 5.0 / 3.0, &cfg).unwrap();
+        let before = sim.totals();
+        sim.advance_to(0.02, &mut |_| {})
+            .unwrap_or_else(|e| panic!("{kernel}: {e}"));
+        let after = sim.totals();
+        assert!(sim.steps() >= 5, "{kernel}: only {} steps", sim.steps());
+        for k in 0..2 {
+            let dp = after.momentum[k] - before.momentum[k];
+            assert!(
+                dp.abs() < 1e-14 * scale,
+                "{kernel}: momentum[{k}] changed by {dp:e} (scale {scale:e})"
+            );
+        }
+        println!(
+            "{kernel}: {} steps, |dP| / sum m|v| = {:.1e}, dE / E = {:.1e}",
+            sim.steps(),
+            (0..2)
+                .map(|k| (after.momentum[k] - before.momentum[k]).abs())
+                .fold(0.0, f64::max)
+                / scale,
+            (after.energy - before.energy) / before.energy
+        );
+    }
 }
