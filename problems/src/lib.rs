@@ -1,14 +1,33 @@
-//! sphbench test problems. Each problem lives in its own dimension, builds its initial state at
-//! a requested resolution, and measures a snapshot against its exact or reference solution.
+//! sphbench test problems. Each problem lives in its own dimension, defines its initial state
+//! pointwise (so that a particle set-up and a mesh sample the same fields), builds a particle
+//! scene at a requested resolution, and measures snapshots against its exact or reference
+//! solution. Set-ups and metric definitions: `docs/problems.md`.
 
 use std::collections::BTreeMap;
 
-use sph::{Domain, Particles, Snapshot};
+use sph::{Domain, Particles, Snapshot, Vector};
 
+pub mod gresho;
+pub mod kelvin_helmholtz;
+pub mod lattice;
 pub mod shock_tube;
+pub mod square;
 
 /// Named scalar results of a measurement (sorted, so records are stable).
 pub type Metrics = BTreeMap<String, f64>;
+
+/// Named time series: metric -> [(t, value)], in time order.
+pub type Series = BTreeMap<String, Vec<(f64, f64)>>;
+
+/// The fluid at one point: what `Problem::initial` returns.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct State<const D: usize> {
+    pub rho: f64,
+    pub v: Vector<D>,
+    pub p: f64,
+    /// Region label carried by particles or cells (material, side, layer).
+    pub tag: u32,
+}
 
 /// Everything a solver needs to run a problem.
 #[derive(Clone, Debug)]
@@ -16,12 +35,22 @@ pub struct Scene<const D: usize> {
     pub particles: Particles<D>,
     pub domain: Domain<D>,
     pub gamma: f64,
+    /// The problem's default end time.
     pub t_end: f64,
-    /// Times at which snapshots are written, ascending, ending at `t_end`.
-    pub outputs: Vec<f64>,
 }
 
-/// Exact or reference curves: one abscissa and named columns of the same length.
+/// Resolution parameter `n` of each preset: quick (CI), standard (these machines, about two
+/// hours for the whole matrix), paper (the study's resolution).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Resolutions {
+    pub quick: usize,
+    pub standard: usize,
+    pub paper: usize,
+}
+
+/// Exact or reference curves: one abscissa and named columns of the same length. Column
+/// names follow the snapshots: `rho`, `vx`/`vy`/`vz` (or `vphi`, `vr`), `p`, `u` (internal
+/// energy).
 #[derive(Clone, Debug, Default)]
 pub struct Profiles {
     pub x_name: &'static str,
@@ -48,11 +77,59 @@ pub trait Problem<const D: usize>: Sync + Send {
     fn summary(&self) -> &'static str;
     /// What the resolution parameter `n` means for this problem.
     fn resolution_meaning(&self) -> &'static str;
-    fn default_n(&self) -> usize;
+    fn resolutions(&self) -> Resolutions;
+    /// The default resolution of a single run (the standard preset's).
+    fn default_n(&self) -> usize {
+        self.resolutions().standard
+    }
+    fn gamma(&self) -> f64;
+    fn domain(&self) -> Domain<D>;
+    fn t_end(&self) -> f64;
+    /// Default snapshot times for a run to `t_end` (ascending, ending at `t_end`).
+    fn outputs(&self, t_end: f64) -> Vec<f64> {
+        vec![0.0, t_end]
+    }
+    /// Times (besides the outputs) at which `series` is measured; none by default.
+    fn series_times(&self, _t_end: f64) -> Vec<f64> {
+        Vec::new()
+    }
+    /// The fluid at point `x` at t = 0.
+    fn initial(&self, x: &Vector<D>) -> State<D>;
+    /// Particles at resolution `n` sampling [`Problem::initial`].
     fn scene(&self, n: usize) -> Result<Scene<D>, ProblemError>;
-    fn measure(&self, snap: &Snapshot<D>) -> Metrics;
-    /// Exact curves at time t, where the problem has them.
+    /// Metrics of a snapshot; `start` is the run's t = 0 snapshot.
+    fn measure(&self, snap: &Snapshot<D>, start: &Snapshot<D>) -> Metrics;
+    /// Quantities tracked over time (measured at every output and series time).
+    fn series(&self, _snap: &Snapshot<D>, _start: &Snapshot<D>) -> Metrics {
+        Metrics::new()
+    }
+    /// Metrics derived from the whole series (e.g. a fitted growth rate).
+    fn from_series(&self, _series: &Series) -> Metrics {
+        Metrics::new()
+    }
+    /// Exact curves at time t with about `samples` points, where the problem has them.
     fn exact(&self, t: f64, samples: usize) -> Option<Profiles>;
+    /// The metrics that summarise a run in tables (matrix, verify), most important first.
+    fn headline(&self) -> &'static [&'static str];
+}
+
+/// `K` evenly spaced snapshot times t_end k / K for k = 0 .. K-1, plus the end.
+pub fn even_outputs(t_end: f64, k: usize) -> Vec<f64> {
+    let k = k.max(1);
+    let mut v: Vec<f64> = (0..k).map(|i| t_end * i as f64 / k as f64).collect();
+    v.push(t_end);
+    v
+}
+
+/// Times every `dt` from 0 up to (not including) `t_end`, then `t_end`.
+pub fn every(t_end: f64, dt: f64) -> Vec<f64> {
+    let count = ((t_end / dt) * (1.0 + 1e-12)).floor() as usize;
+    let mut v: Vec<f64> = (0..=count)
+        .map(|i| i as f64 * dt)
+        .filter(|&t| t < t_end * (1.0 - 1e-12))
+        .collect();
+    v.push(t_end);
+    v
 }
 
 /// A problem in its own dimension; the dimension is chosen once, here.
@@ -60,6 +137,18 @@ pub enum AnyProblem {
     D1(Box<dyn Problem<1>>),
     D2(Box<dyn Problem<2>>),
     D3(Box<dyn Problem<3>>),
+}
+
+/// Call the same expression on the problem whatever its dimension.
+#[macro_export]
+macro_rules! with_problem {
+    ($any:expr, $p:ident => $body:expr) => {
+        match $any {
+            $crate::AnyProblem::D1($p) => $body,
+            $crate::AnyProblem::D2($p) => $body,
+            $crate::AnyProblem::D3($p) => $body,
+        }
+    };
 }
 
 impl AnyProblem {
@@ -72,35 +161,31 @@ impl AnyProblem {
     }
 
     pub fn name(&self) -> &'static str {
-        match self {
-            AnyProblem::D1(p) => p.name(),
-            AnyProblem::D2(p) => p.name(),
-            AnyProblem::D3(p) => p.name(),
-        }
+        with_problem!(self, p => p.name())
     }
 
     pub fn summary(&self) -> &'static str {
-        match self {
-            AnyProblem::D1(p) => p.summary(),
-            AnyProblem::D2(p) => p.summary(),
-            AnyProblem::D3(p) => p.summary(),
-        }
+        with_problem!(self, p => p.summary())
     }
 
     pub fn resolution_meaning(&self) -> &'static str {
-        match self {
-            AnyProblem::D1(p) => p.resolution_meaning(),
-            AnyProblem::D2(p) => p.resolution_meaning(),
-            AnyProblem::D3(p) => p.resolution_meaning(),
-        }
+        with_problem!(self, p => p.resolution_meaning())
+    }
+
+    pub fn resolutions(&self) -> Resolutions {
+        with_problem!(self, p => p.resolutions())
     }
 
     pub fn default_n(&self) -> usize {
-        match self {
-            AnyProblem::D1(p) => p.default_n(),
-            AnyProblem::D2(p) => p.default_n(),
-            AnyProblem::D3(p) => p.default_n(),
-        }
+        with_problem!(self, p => p.default_n())
+    }
+
+    pub fn t_end(&self) -> f64 {
+        with_problem!(self, p => p.t_end())
+    }
+
+    pub fn headline(&self) -> &'static [&'static str] {
+        with_problem!(self, p => p.headline())
     }
 }
 
@@ -113,6 +198,11 @@ pub fn registry() -> Vec<AnyProblem> {
     for k in 1..=5 {
         v.push(AnyProblem::D1(Box::new(shock_tube::ShockTube::toro(k))));
     }
+    v.push(AnyProblem::D2(Box::new(gresho::Gresho::default())));
+    v.push(AnyProblem::D2(Box::new(square::Square::default())));
+    v.push(AnyProblem::D2(Box::new(
+        kelvin_helmholtz::KelvinHelmholtz::default(),
+    )));
     v
 }
 
@@ -135,4 +225,34 @@ pub fn mean_abs(pairs: impl Iterator<Item = (f64, f64)>) -> f64 {
         k += 1;
     }
     if k == 0 { f64::NAN } else { s / k as f64 }
+}
+
+/// Kinetic energy sum_i m_i |v_i|^2 / 2 in particle order.
+pub fn kinetic_energy<const D: usize>(s: &Snapshot<D>) -> f64 {
+    (0..s.len())
+        .map(|i| 0.5 * s.m[i] * s.v[i].norm_squared())
+        .sum()
+}
+
+/// Snapshot of the initial state sampled at positions `x` with masses `m` and smoothing
+/// lengths `h` (for tests of metrics: measuring the exact state must give zero error).
+pub fn exact_snapshot<const D: usize, P: Problem<D> + ?Sized>(
+    p: &P,
+    x: &[Vector<D>],
+    m: &[f64],
+) -> Snapshot<D> {
+    let g1 = p.gamma() - 1.0;
+    let mut s = Snapshot::default();
+    for (k, xk) in x.iter().enumerate() {
+        let st = p.initial(xk);
+        s.x.push(*xk);
+        s.v.push(st.v);
+        s.m.push(m[k]);
+        s.rho.push(st.rho);
+        s.p.push(st.p);
+        s.u.push(st.p / (g1 * st.rho));
+        s.h.push(0.0);
+        s.tag.push(st.tag);
+    }
+    s
 }

@@ -5,7 +5,8 @@
 use sph::riemann::{ExactRiemann, Middle, Primitive, Wave};
 use sph::{Domain, Particles, Snapshot, Vector};
 
-use crate::{Metrics, Problem, ProblemError, Profiles, Scene, mean_abs};
+use crate::lattice::{cubic, sample};
+use crate::{Metrics, Problem, ProblemError, Profiles, Resolutions, Scene, State, mean_abs};
 
 /// Particle tag of each side.
 pub const TAG_LEFT: u32 = 0;
@@ -197,8 +198,38 @@ impl Problem<1> for ShockTube {
         "particles per unit length in the denser initial state (equal masses; --n 800 puts 400 particles in [0, 0.5] of Sod)"
     }
 
-    fn default_n(&self) -> usize {
-        800
+    fn resolutions(&self) -> Resolutions {
+        Resolutions {
+            quick: 400,
+            standard: 800,
+            paper: 3200,
+        }
+    }
+
+    fn gamma(&self) -> f64 {
+        self.gamma
+    }
+
+    fn domain(&self) -> Domain<1> {
+        Domain::periodic(Vector::<1>::new(self.tube.0), Vector::<1>::new(self.tube.1))
+    }
+
+    fn t_end(&self) -> f64 {
+        self.t_end
+    }
+
+    fn initial(&self, x: &Vector<1>) -> State<1> {
+        let (s, tag) = if x[0] >= self.tube.0 && x[0] < self.x0 {
+            (self.left, TAG_LEFT)
+        } else {
+            (self.right, TAG_RIGHT)
+        };
+        State {
+            rho: s.rho,
+            v: Vector::<1>::new(s.u),
+            p: s.p,
+            tag,
+        }
     }
 
     fn scene(&self, n: usize) -> Result<Scene<1>, ProblemError> {
@@ -217,36 +248,33 @@ impl Problem<1> for ShockTube {
             });
         }
         let mut p = Particles::default();
-        let mut side = |state: &Primitive, from: f64, len: f64, count: usize, tag: u32| {
-            let dx = len / count as f64;
-            // masses match the density exactly on each side; they differ from each other
-            // only by the rounding of the particle counts
-            let m = state.rho * dx;
-            let u = state.p / ((self.gamma - 1.0) * state.rho);
-            for k in 0..count {
-                let x = from + (k as f64 + 0.5) * dx;
-                p.push(
-                    Vector::<1>::new(x),
-                    Vector::<1>::new(state.u),
-                    m,
-                    u,
-                    3.5 * dx,
-                    tag,
-                );
-            }
-        };
-        side(&self.left, a, len_l, n_l, TAG_LEFT);
-        side(&self.right, self.x0, len_r, n_r, TAG_RIGHT);
+        // masses match the density exactly on each side; they differ from each other only by
+        // the rounding of the particle counts
+        for (state, from, to, count) in [
+            (&self.left, a, self.x0, n_l),
+            (&self.right, self.x0, b, n_r),
+        ] {
+            let dx = (to - from) / count as f64;
+            let points = cubic(Vector::<1>::new(from), Vector::<1>::new(to), [count]);
+            sample(&mut p, self, &points, state.rho * dx, dx);
+        }
         Ok(Scene {
             particles: p,
-            domain: Domain::periodic(Vector::<1>::new(a), Vector::<1>::new(b)),
+            domain: self.domain(),
             gamma: self.gamma,
             t_end: self.t_end,
-            outputs: vec![0.0, self.t_end],
         })
     }
 
-    fn measure(&self, snap: &Snapshot<1>) -> Metrics {
+    fn headline(&self) -> &'static [&'static str] {
+        if self.centre_metric {
+            &["l1_rho", "l1_u", "u_centre"]
+        } else {
+            &["l1_rho", "l1_u", "contact_width", "shock_width"]
+        }
+    }
+
+    fn measure(&self, snap: &Snapshot<1>, _start: &Snapshot<1>) -> Metrics {
         let t = snap.t;
         let inside: Vec<usize> = (0..snap.len())
             .filter(|&i| (0.0..=1.0).contains(&snap.x[i][0]))
@@ -327,7 +355,7 @@ impl Problem<1> for ShockTube {
             x: x.clone(),
             columns: vec![
                 ("rho", st.iter().map(|s| s.rho).collect()),
-                ("v", st.iter().map(|s| s.u).collect()),
+                ("vx", st.iter().map(|s| s.u).collect()),
                 ("p", st.iter().map(|s| s.p).collect()),
                 ("u", st.iter().map(|s| self.energy(s)).collect()),
             ],
@@ -376,7 +404,7 @@ mod tests {
             snap.h.push(0.0);
             snap.tag.push(0);
         }
-        let m = p.measure(&snap);
+        let m = p.measure(&snap, &snap);
         for k in ["l1_rho", "l1_v", "l1_p", "l1_u"] {
             assert!(m[k] < 1e-14, "{k} = {}", m[k]);
         }

@@ -1,28 +1,39 @@
 //! The same problem run with 1 and 2 threads gives bit-identical snapshots, for every scheme.
 
-use problems::Problem;
-use problems::shock_tube::ShockTube;
-use sph::{LimiterKind, SchemeKind, Simulation, SolverConfig};
+mod common;
 
-fn run(threads: usize, scheme: SchemeKind) -> sph::Snapshot<1> {
-    let p = ShockTube::sod();
-    let scene = p.scene(400).unwrap();
-    let cfg = SolverConfig {
-        scheme,
-        limiter: (scheme == SchemeKind::Gsph).then_some(LimiterKind::VanLeer),
-        threads,
-        ..Default::default()
-    };
-    let mut sim = Simulation::new(scene.particles, scene.domain, scene.gamma, &cfg).unwrap();
-    sim.advance_to(0.05, &mut |_| {}).unwrap();
-    sim.snapshot()
+use problems::Problem;
+use problems::gresho::Gresho;
+use problems::kelvin_helmholtz::KelvinHelmholtz;
+use problems::shock_tube::ShockTube;
+use problems::square::Square;
+use sph::{LimiterKind, SchemeKind, SolverConfig};
+
+fn snapshots<const D: usize, P: Problem<D>>(p: &P, n: usize, t: f64) {
+    for &scheme in SchemeKind::ALL {
+        let run = |threads| {
+            let cfg = SolverConfig {
+                scheme,
+                limiter: (scheme == SchemeKind::Gsph).then_some(LimiterKind::VanLeer),
+                threads,
+                ..Default::default()
+            };
+            common::run(p, n, &cfg, t).unwrap().1
+        };
+        let (a, b) = (run(1), run(2));
+        assert!(!a.is_empty() && a.t == t);
+        assert_eq!(a, b, "{} {scheme}: 1 and 2 threads differ", p.name());
+    }
 }
 
 #[test]
 fn sod_snapshots_identical_for_one_and_two_threads() {
-    for &scheme in SchemeKind::ALL {
-        let (a, b) = (run(1, scheme), run(2, scheme));
-        assert!(!a.is_empty() && a.t == 0.05);
-        assert_eq!(a, b, "{scheme}: 1 and 2 threads differ");
-    }
+    snapshots(&ShockTube::sod(), 400, 0.05);
+}
+
+#[test]
+fn two_dimensional_snapshots_identical_for_one_and_two_threads() {
+    snapshots(&Gresho::default(), 24, 0.05);
+    snapshots(&Square::default(), 16, 0.05);
+    snapshots(&KelvinHelmholtz::default(), 32, 0.05);
 }

@@ -8,7 +8,8 @@ use sph::riemann::{ExactRiemann, Primitive};
 
 #[derive(Subcommand)]
 pub enum ExactCmd {
-    /// Exact Riemann problem (ideal gas): columns x,rho,u,p,e with e the specific internal energy.
+    /// Exact Riemann problem (ideal gas): columns x,rho,vx,p,u with u the specific internal
+    /// energy and vx the velocity.
     Riemann {
         /// Left state RHO,U,P.
         #[arg(long, allow_hyphen_values = true)]
@@ -31,6 +32,12 @@ pub enum ExactCmd {
         xmin: f64,
         #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         xmax: f64,
+    },
+    /// Gresho-Chan vortex (p0 = 5, steady): columns r,vphi,p on [0, 0.5].
+    Gresho {
+        /// Number of evenly spaced radii, ends included.
+        #[arg(long, default_value_t = 101)]
+        n: usize,
     },
 }
 
@@ -76,7 +83,7 @@ pub fn exact(cmd: ExactCmd) -> Result<()> {
             );
             let sol = ExactRiemann::new(l, r, gamma)?;
             let mut out = std::io::BufWriter::new(std::io::stdout().lock());
-            writeln!(out, "x,rho,u,p,e")?;
+            writeln!(out, "x,rho,vx,p,u")?;
             for k in 0..n {
                 let x = xmin + (xmax - xmin) * k as f64 / (n - 1) as f64;
                 let s = if t > 0.0 {
@@ -92,6 +99,23 @@ pub fn exact(cmd: ExactCmd) -> Result<()> {
                     0.0
                 };
                 writeln!(out, "{x},{},{},{},{e}", s.rho, s.u, s.p)?;
+            }
+            out.flush()?;
+            Ok(())
+        }
+        ExactCmd::Gresho { n } => {
+            ensure!(n >= 2, "--n must be at least 2, got {n}");
+            let g = problems::gresho::Gresho::default();
+            let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+            writeln!(out, "r,vphi,p")?;
+            for k in 0..n {
+                let r = 0.5 * k as f64 / (n - 1) as f64;
+                writeln!(
+                    out,
+                    "{r},{},{}",
+                    problems::gresho::Gresho::vphi(r),
+                    g.pressure(r)
+                )?;
             }
             out.flush()?;
             Ok(())

@@ -10,7 +10,7 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use sph::{GradientKind, LimiterKind, SchemeKind};
+use sph::{GradientKind, KernelKind, LimiterKind, SchemeKind};
 
 #[derive(Parser)]
 #[command(
@@ -56,9 +56,20 @@ enum Cmd {
         /// Resolution parameter; its meaning per problem is listed below. Default: the problem's.
         #[arg(long, allow_negative_numbers = true)]
         n: Option<i64>,
+        /// Neighbour number of the smoothing-length constraint (default 7 / 32 / 128 in
+        /// 1D / 2D / 3D, the study's).
+        #[arg(long, allow_negative_numbers = true)]
+        neighbours: Option<f64>,
+        /// Smoothing kernel: quintic (default, the study's), cubic, wendland-c2, wendland-c4.
+        #[arg(long, default_value = "quintic")]
+        kernel: String,
         /// End time (default: the problem's).
         #[arg(long, allow_negative_numbers = true)]
         t_end: Option<f64>,
+        /// Write K evenly spaced snapshots (t = k t_end / K, k = 0 .. K-1) plus the end,
+        /// instead of the problem's output times.
+        #[arg(long, value_name = "K")]
+        outputs: Option<usize>,
         /// Threads (0 = all cores). Results do not depend on it.
         #[arg(long, default_value_t = 0)]
         threads: usize,
@@ -123,23 +134,31 @@ fn main() -> ExitCode {
             ia_gradh,
             gsph_gradh,
             kappa_max,
+            neighbours,
+            kernel,
             n,
             t_end,
+            outputs,
             threads,
             out,
         } => (|| {
             let opts = run::RunOptions {
-                n: resolution(n, &problem)?,
-                problem,
-                scheme: scheme.parse::<SchemeKind>()?,
-                gradient: gradient.parse::<GradientKind>()?,
-                limiter: limiter.map(|l| l.parse::<LimiterKind>()).transpose()?,
                 ia_gradh,
                 gsph_gradh,
                 kappa_max,
+                neighbours,
+                kernel: kernel.parse::<KernelKind>()?,
                 t_end,
+                outputs,
                 threads,
                 progress: true,
+                ..run::RunOptions::new(
+                    &problem,
+                    scheme.parse::<SchemeKind>()?,
+                    gradient.parse::<GradientKind>()?,
+                    limiter.map(|l| l.parse::<LimiterKind>()).transpose()?,
+                    resolution(n, &problem)?,
+                )
             };
             let rec = run::execute(&opts, Some(&out))?;
             println!(

@@ -28,12 +28,14 @@ use sph::{GradientKind, LimiterKind, SchemeKind};
 use crate::record::{RunRecord, RunSpec, read_record, write_atomic, write_json};
 use crate::run::{RunOptions, execute};
 
-/// Resolution preset.
+/// Resolution preset; each problem names its own `n` for each (`Problem::resolutions`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Preset {
-    /// Small runs for a quick look (n = 400 for the 1D shock tubes).
+    /// Small runs for a quick look and CI (sod 400, gresho 32, kh 64).
     Quick,
-    /// Paper resolution (n = 3200 for the 1D shock tubes).
+    /// What these machines run in reasonable time (sod 800, gresho 64, kh 128).
+    Standard,
+    /// The study's resolution (sod 3200, gresho 128, kh 512).
     Paper,
 }
 
@@ -41,38 +43,20 @@ impl fmt::Display for Preset {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             Preset::Quick => "quick",
+            Preset::Standard => "standard",
             Preset::Paper => "paper",
         })
     }
 }
 
-/// Resolution parameter `n` per problem: (problem, quick, paper). Add a row per new problem; a
-/// 1D problem without a row (another shock tube) takes [`DEFAULT_1D`].
-const RESOLUTIONS: &[(&str, usize, usize)] = &[("sod", 400, 3200), ("123", 400, 3200)];
-
-/// (quick, paper) for 1D problems that have no row of their own.
-const DEFAULT_1D: (usize, usize) = (400, 3200);
-
-fn preset_n(problem: &str, dim: usize, preset: Preset) -> Result<usize> {
-    let row = RESOLUTIONS
-        .iter()
-        .find(|r| r.0 == problem)
-        .map(|&(_, q, p)| (q, p))
-        .or((dim == 1).then_some(DEFAULT_1D));
-    let Some((quick, paper)) = row else {
-        bail!(
-            "no {preset} resolution for the {dim}D problem '{problem}' (rows: {}); pass --n",
-            RESOLUTIONS
-                .iter()
-                .map(|r| r.0)
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-    };
-    Ok(match preset {
-        Preset::Quick => quick,
-        Preset::Paper => paper,
-    })
+/// The problem's resolution for a preset.
+fn preset_n(problem: &problems::AnyProblem, preset: Preset) -> usize {
+    let r = problem.resolutions();
+    match preset {
+        Preset::Quick => r.quick,
+        Preset::Standard => r.standard,
+        Preset::Paper => r.paper,
+    }
 }
 
 /// Shard `index` (1-based) of `count`.
@@ -122,7 +106,7 @@ go to OUT/results.csv and OUT/results.json.
 Exit status: 0 when every case ran (ok or failed numerically), 1 when any case errored, 2 for bad
 arguments.")]
 pub struct MatrixArgs {
-    /// Resolution preset: quick (n = 400 for 1D problems) or paper (n = 3200 for 1D problems).
+    /// Resolution preset: quick, standard or paper (each problem's n is listed by `run --help`).
     #[arg(long, value_enum, default_value_t = Preset::Quick)]
     pub preset: Preset,
     /// Comma-separated problems.
@@ -228,17 +212,15 @@ impl Case {
 
     fn options(&self, threads: usize, progress: bool) -> RunOptions {
         RunOptions {
-            problem: self.problem.clone(),
-            scheme: self.scheme,
-            gradient: self.gradient,
-            limiter: self.limiter,
-            ia_gradh: false,
-            gsph_gradh: false,
-            kappa_max: None,
-            n: self.n,
-            t_end: None,
             threads,
             progress,
+            ..RunOptions::new(
+                &self.problem,
+                self.scheme,
+                self.gradient,
+                self.limiter,
+                self.n,
+            )
         }
     }
 }
@@ -346,10 +328,10 @@ fn select(args: &MatrixArgs) -> Result<Vec<Case>> {
         if !seen.insert(name.to_string()) {
             continue;
         }
-        let dim = problems::lookup(name)?.dim();
+        let problem = problems::lookup(name)?;
         let n = match args.n {
             Some(n) => n,
-            None => preset_n(name, dim, args.preset)?,
+            None => preset_n(&problem, args.preset),
         };
         cases.extend(combos.iter().map(|&(scheme, gradient, limiter)| Case {
             problem: name.to_string(),
@@ -640,8 +622,23 @@ fn results_json(rows: &[Row]) -> Result<serde_json::Value> {
     Ok(serde_json::Value::Array(entries))
 }
 
+/// Metric columns of the table: the headline metrics of the rows' problems, in order.
+fn headline_columns(rows: &[&Row]) -> Vec<&'static str> {
+    let mut cols: Vec<&'static str> = Vec::new();
+    for r in rows {
+        if let Ok(p) = problems::lookup(&r.case.problem) {
+            for &m in p.headline() {
+                if !cols.contains(&m) {
+                    cols.push(m);
+                }
+            }
+        }
+    }
+    cols
+}
+
 fn print_table(rows: &[&Row]) {
-    let with_centre = rows.iter().any(|r| r.metric("u_centre").is_some());
+    let cols = headline_columns(rows);
     let w = rows
         .iter()
         .map(|r| r.case.id().len())
@@ -649,25 +646,16 @@ fn print_table(rows: &[&Row]) {
         .unwrap_or(2)
         .max(2);
     let num = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.4e}"));
-    let mut head = format!(
-        "{:<w$} {:<7} {:>11} {:>11}",
-        "id", "status", "l1_rho", "l1_u"
-    );
-    if with_centre {
-        head += &format!(" {:>11}", "u_centre");
+    let mut head = format!("{:<w$} {:<7}", "id", "status");
+    for c in &cols {
+        head += &format!(" {:>w2$}", c, w2 = c.len().max(11));
     }
     head += &format!(" {:>7} {:>9}", "steps", "seconds");
     println!("{head}");
     for r in rows {
-        let mut line = format!(
-            "{:<w$} {:<7} {:>11} {:>11}",
-            r.case.id(),
-            r.status(),
-            num(r.metric("l1_rho")),
-            num(r.metric("l1_u"))
-        );
-        if with_centre {
-            line += &format!(" {:>11}", num(r.metric("u_centre")));
+        let mut line = format!("{:<w$} {:<7}", r.case.id(), r.status());
+        for c in &cols {
+            line += &format!(" {:>w2$}", num(r.metric(c)), w2 = c.len().max(11));
         }
         match &r.outcome {
             Outcome::Done(rec) => {
@@ -988,20 +976,18 @@ mod tests {
 
     #[test]
     fn preset_table() {
-        assert_eq!(preset_n("sod", 1, Preset::Quick).unwrap(), 400);
-        assert_eq!(preset_n("123", 1, Preset::Paper).unwrap(), 3200);
-        assert_eq!(preset_n("another-tube", 1, Preset::Paper).unwrap(), 3200);
-        let e = preset_n("gresho", 2, Preset::Quick)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("--n") && e.contains("2D"), "{e}");
-        // Every registered problem resolves: a 2D or 3D problem needs a row in RESOLUTIONS.
+        let n = |p: &str, preset| preset_n(&problems::lookup(p).unwrap(), preset);
+        assert_eq!(n("sod", Preset::Quick), 400);
+        assert_eq!(n("123", Preset::Paper), 3200);
+        assert_eq!(n("gresho", Preset::Standard), 64);
+        assert_eq!(n("kh", Preset::Paper), 512);
+        // presets grow with the preset's ambition for every problem
         for p in problems::registry() {
+            let r = p.resolutions();
             assert!(
-                preset_n(p.name(), p.dim(), Preset::Quick).is_ok(),
-                "{} ({}D) has no row in RESOLUTIONS",
-                p.name(),
-                p.dim()
+                r.quick <= r.standard && r.standard <= r.paper,
+                "{}",
+                p.name()
             );
         }
     }

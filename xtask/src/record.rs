@@ -17,8 +17,14 @@ pub struct RunSpec {
     /// Only for gsph; null otherwise.
     pub limiter: Option<String>,
     pub kernel: String,
+    /// Neighbour number of the smoothing-length constraint.
+    #[serde(default)]
+    pub neighbours: f64,
     pub n: usize,
     pub t_end: f64,
+    /// `--outputs K` (K evenly spaced snapshots plus the end); null for the problem's times.
+    #[serde(default)]
+    pub outputs: Option<usize>,
     pub dimension: usize,
     /// Grad-h factors kept under an IA gradient (`--ia-gradh`).
     #[serde(default)]
@@ -47,6 +53,9 @@ pub struct RunRecord {
     pub failure: Option<FailureRecord>,
     /// Metrics of the final snapshot; empty for a failed run.
     pub metrics: BTreeMap<String, f64>,
+    /// Quantities measured over time: metric -> [[t, value], ...].
+    #[serde(default)]
+    pub series: BTreeMap<String, Vec<(f64, f64)>>,
     pub particles: usize,
     pub steps: u64,
     pub t_reached: f64,
@@ -70,6 +79,10 @@ pub struct RunRecord {
     pub git_commit: String,
     /// Snapshot paths relative to the run directory, in time order.
     pub snapshots: Vec<String>,
+    /// Exact curves at the snapshot times (same file names under exact/), where the problem
+    /// has an exact solution.
+    #[serde(default)]
+    pub exact: Vec<String>,
 }
 
 /// Write `bytes` to `path` through a temporary sibling and a rename, so that readers never see
@@ -125,6 +138,20 @@ pub fn snapshot_csv<const D: usize>(s: &Snapshot<D>) -> Result<Vec<u8>> {
             row.push(v.to_string());
         }
         row.push(s.tag[i].to_string());
+        w.write_record(&row)?;
+    }
+    w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))
+}
+
+/// Exact curves as CSV: the abscissa, then the named columns, full precision.
+pub fn profiles_csv(p: &problems::Profiles) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let mut header = vec![p.x_name];
+    header.extend(p.columns.iter().map(|c| c.0));
+    w.write_record(&header)?;
+    for (k, x) in p.x.iter().enumerate() {
+        let mut row = vec![x.to_string()];
+        row.extend(p.columns.iter().map(|c| c.1[k].to_string()));
         w.write_record(&row)?;
     }
     w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))

@@ -5,11 +5,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
 use std::time::Instant;
 
-use problems::{AnyProblem, Problem};
-use sph::{GradientKind, LimiterKind, SchemeKind, Simulation, SolverConfig};
+use problems::Problem;
+use sph::{GradientKind, KernelKind, LimiterKind, SchemeKind, Simulation, SolverConfig};
 
 use crate::record::{
-    FailureRecord, RunRecord, RunSpec, git_commit, snapshot_csv, write_atomic, write_json,
+    FailureRecord, RunRecord, RunSpec, git_commit, profiles_csv, snapshot_csv, write_atomic,
+    write_json,
 };
 
 /// What to run; validated choices only.
@@ -26,21 +27,56 @@ pub struct RunOptions {
     pub gsph_gradh: bool,
     /// IA condition-number limit (None: the solver default).
     pub kappa_max: Option<f64>,
+    /// Neighbour number (None: 7 / 32 / 128 by dimension).
+    pub neighbours: Option<f64>,
+    pub kernel: KernelKind,
     pub n: usize,
     pub t_end: Option<f64>,
+    /// K evenly spaced snapshots plus the end (None: the problem's output times).
+    pub outputs: Option<usize>,
     pub threads: usize,
     /// Show a progress bar (only drawn on a terminal).
     pub progress: bool,
 }
 
-/// Run and, with `out`, write `out/snapshots/t<T>.csv` and `out/run.json`.
+impl RunOptions {
+    /// The problem's defaults for everything but the combination and the resolution.
+    pub fn new(
+        problem: &str,
+        scheme: SchemeKind,
+        gradient: GradientKind,
+        limiter: Option<LimiterKind>,
+        n: usize,
+    ) -> Self {
+        Self {
+            problem: problem.to_string(),
+            scheme,
+            gradient,
+            limiter,
+            ia_gradh: false,
+            gsph_gradh: false,
+            kappa_max: None,
+            neighbours: None,
+            kernel: KernelKind::Quintic,
+            n,
+            t_end: None,
+            outputs: None,
+            threads: 0,
+            progress: false,
+        }
+    }
+}
+
+/// Run and, with `out`, write `out/snapshots/*.csv`, `out/exact/*.csv` and `out/run.json`.
 pub fn execute(opts: &RunOptions, out: Option<&Path>) -> Result<RunRecord> {
     let problem = problems::lookup(&opts.problem)?;
-    match &problem {
-        AnyProblem::D1(p) => run_dim::<1>(p.as_ref(), opts, out),
-        AnyProblem::D2(p) => run_dim::<2>(p.as_ref(), opts, out),
-        AnyProblem::D3(p) => run_dim::<3>(p.as_ref(), opts, out),
-    }
+    problems::with_problem!(&problem, p => run_dim(p.as_ref(), opts, out))
+}
+
+/// File name shared by a snapshot and its exact curves: output index, then the time at full
+/// precision, so that names are unique and sort in time order.
+fn output_name(k: usize, t: f64) -> String {
+    format!("{k:04}-t{t}.csv")
 }
 
 fn run_dim<const D: usize>(
@@ -51,21 +87,30 @@ fn run_dim<const D: usize>(
     let scene = problem.scene(opts.n)?;
     let t_end = opts.t_end.unwrap_or(scene.t_end);
     if !(t_end.is_finite() && t_end > 0.0) {
-        bail!("t-end must be a positive number, got {t_end}");
+        bail!("--t-end must be a positive number, got {t_end}");
     }
-    let mut outputs: Vec<f64> = scene
-        .outputs
-        .iter()
-        .copied()
-        .filter(|&t| t < t_end)
-        .collect();
-    outputs.push(t_end);
+    let outputs = match opts.outputs {
+        Some(0) => bail!("--outputs must be at least 1"),
+        Some(k) => problems::even_outputs(t_end, k),
+        None => problem.outputs(t_end),
+    };
+    // every stop of the run: outputs and series times, ascending, without repeats
+    let mut stops: Vec<(f64, bool)> = outputs.iter().map(|&t| (t, true)).collect();
+    stops.extend(problem.series_times(t_end).into_iter().map(|t| (t, false)));
+    stops.sort_by(|a, b| a.0.total_cmp(&b.0).then(b.1.cmp(&a.1)));
+    stops.dedup_by(|b, a| {
+        let same = (a.0 - b.0).abs() <= 1e-12 * t_end;
+        a.1 |= same && b.1;
+        same
+    });
     let cfg = SolverConfig {
         scheme: opts.scheme,
         gradient: opts.gradient,
         limiter: opts.limiter,
         ia_gradh: opts.ia_gradh,
         gsph_gradh: opts.gsph_gradh,
+        neighbours: opts.neighbours,
+        kernel: opts.kernel,
         threads: opts.threads,
         ..Default::default()
     };
@@ -73,24 +118,28 @@ fn run_dim<const D: usize>(
         kappa_max: opts.kappa_max.unwrap_or(cfg.kappa_max),
         ..cfg
     };
-    cfg.validate(D)?;
+    let neighbours = cfg.validate(D)?;
     let spec = RunSpec {
         problem: problem.name().to_string(),
         scheme: opts.scheme.to_string(),
         gradient: opts.gradient.to_string(),
         limiter: cfg.effective_limiter().map(|l| l.to_string()),
-        kernel: "quintic".into(),
+        kernel: cfg.kernel.to_string(),
+        neighbours,
         n: opts.n,
         t_end,
+        outputs: opts.outputs,
         dimension: D,
         ia_gradh: cfg.ia_gradh,
         gsph_gradh: cfg.gsph_gradh,
         kappa_max: cfg.kappa_max,
     };
     if let Some(dir) = out {
-        std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| {
-            anyhow::anyhow!("cannot create output directory {}: {e}", dir.display())
-        })?;
+        for sub in ["snapshots", "exact"] {
+            std::fs::create_dir_all(dir.join(sub)).map_err(|e| {
+                anyhow::anyhow!("cannot create output directory {}: {e}", dir.display())
+            })?;
+        }
     }
     let bar = progress_bar(opts.progress, &spec);
     let mut wall = 0.0;
@@ -98,12 +147,15 @@ fn run_dim<const D: usize>(
     let mut sim = Simulation::new(scene.particles, scene.domain, scene.gamma, &cfg)?;
     wall += clock.elapsed().as_secs_f64();
     let start_totals = sim.totals();
+    let start = sim.snapshot();
     let mut snapshots = Vec::new();
+    let mut exact_files = Vec::new();
     let mut metrics = Default::default();
+    let mut series = problems::Series::new();
     let mut failure = None;
-    for &t_out in &outputs {
+    for &(t_stop, is_output) in &stops {
         let clock = Instant::now();
-        let result = sim.advance_to(t_out, &mut |s| {
+        let result = sim.advance_to(t_stop, &mut |s| {
             bar.set_position((1000.0 * s.t / t_end) as u64);
             if s.step % 16 == 0 {
                 bar.set_message(format!("step {} dt {:.2e}", s.step, s.dt));
@@ -122,13 +174,25 @@ fn run_dim<const D: usize>(
             break;
         }
         let snap = sim.snapshot();
-        metrics = problem.measure(&snap);
-        // JSON has no NaN: a metric that could not be formed is left out
-        metrics.retain(|_, v| v.is_finite());
-        if let Some(dir) = out {
-            let rel = format!("snapshots/t{t_out:.4}.csv");
+        for (k, v) in problem.series(&snap, &start) {
+            series.entry(k).or_default().push((snap.t, v));
+        }
+        if t_stop == t_end {
+            metrics = problem.measure(&snap, &start);
+            metrics.extend(problem.from_series(&series));
+            // JSON has no NaN: a metric that could not be formed is left out
+            metrics.retain(|_, v| v.is_finite());
+        }
+        if is_output && let Some(dir) = out {
+            let name = output_name(snapshots.len(), t_stop);
+            let rel = format!("snapshots/{name}");
             write_atomic(&dir.join(&rel), &snapshot_csv(&snap)?)?;
             snapshots.push(rel);
+            if let Some(prof) = problem.exact(t_stop, EXACT_SAMPLES) {
+                let rel = format!("exact/{name}");
+                write_atomic(&dir.join(&rel), &profiles_csv(&prof)?)?;
+                exact_files.push(rel);
+            }
         }
     }
     bar.finish_and_clear();
@@ -141,6 +205,10 @@ fn run_dim<const D: usize>(
         status: if failure.is_some() { "failed" } else { "ok" }.into(),
         failure,
         metrics,
+        series: series
+            .into_iter()
+            .map(|(k, v)| (k, v.into_iter().filter(|p| p.1.is_finite()).collect()))
+            .collect(),
         particles,
         steps: sim.steps(),
         t_reached: sim.time(),
@@ -166,12 +234,16 @@ fn run_dim<const D: usize>(
         crate_version: env!("CARGO_PKG_VERSION").into(),
         git_commit: git_commit(),
         snapshots,
+        exact: exact_files,
     };
     if let Some(dir) = out {
         write_json(&dir.join("run.json"), &record)?;
     }
     Ok(record)
 }
+
+/// Points of the exact curves written beside each snapshot.
+const EXACT_SAMPLES: usize = 1001;
 
 fn progress_bar(show: bool, spec: &RunSpec) -> ProgressBar {
     if !show {

@@ -60,25 +60,22 @@ pub fn verify(quick: bool, out: Option<&Path>, bounds: &Path) -> Result<ExitCode
     let cases: Vec<&Case> = file.cases.iter().filter(|c| c.quick || !quick).collect();
     anyhow::ensure!(!cases.is_empty(), "{}: no cases selected", bounds.display());
     println!(
-        "{:<28} {:>6} {:>11} {:>11} {:>6} {:>8} {:>10}  verdict",
-        "case (n)", "N", "L1 rho", "L1 u", "steps", "seconds", "upd/s/core"
+        "{:<32} {:>6} {:>6} {:>8} {:>10}  headline metrics; verdict",
+        "case (n)", "N", "steps", "seconds", "upd/s/core"
     );
     let mut failures = Vec::new();
     let mut results: BTreeMap<(String, String, String, usize), BTreeMap<String, f64>> =
         BTreeMap::new();
     for c in cases {
         let opts = RunOptions {
-            problem: c.problem.clone(),
-            scheme: c.scheme.parse()?,
-            gradient: c.gradient.parse()?,
-            limiter: c.limiter.as_deref().map(str::parse).transpose()?,
-            ia_gradh: false,
-            gsph_gradh: false,
-            kappa_max: None,
-            n: c.n,
-            t_end: None,
-            threads: 0,
             progress: true,
+            ..RunOptions::new(
+                &c.problem,
+                c.scheme.parse()?,
+                c.gradient.parse()?,
+                c.limiter.as_deref().map(str::parse).transpose()?,
+                c.n,
+            )
         };
         let label = match &c.limiter {
             Some(l) => format!("{}-{}-{}-{l}-n{}", c.problem, c.scheme, c.gradient, c.n),
@@ -104,16 +101,19 @@ pub fn verify(quick: bool, out: Option<&Path>, bounds: &Path) -> Result<ExitCode
                 None => bad.push(format!("metric {k} missing")),
             }
         }
-        let get = |k: &str| rec.metrics.get(k).copied().unwrap_or(f64::NAN);
+        let headline: Vec<String> = problems::lookup(&c.problem)?
+            .headline()
+            .iter()
+            .filter_map(|k| rec.metrics.get(*k).map(|v| format!("{k} {v:.4e}")))
+            .collect();
         println!(
-            "{:<28} {:>6} {:>11.4e} {:>11.4e} {:>6} {:>8.3} {:>10.3e}  {}",
+            "{:<32} {:>6} {:>6} {:>8.3} {:>10.3e}  {}; {}",
             label,
             rec.particles,
-            get("l1_rho"),
-            get("l1_u"),
             rec.steps,
             rec.wall_seconds,
             rec.particle_updates_per_second_per_core,
+            headline.join(", "),
             if bad.is_empty() {
                 "ok".to_string()
             } else {
