@@ -161,16 +161,26 @@ impl Problem<2> for Gresho {
             }
         }
         let (mut l1, mut l1_centre, mut filled) = (0.0, 0.0, 0usize);
+        // the same L1 restricted to the bins within 0.05 of each kink of v_phi
+        let mut kinks = [(0.0, 0usize); 2];
         for b in 0..BINS {
             if count[b] > 0 {
                 let k = count[b] as f64;
                 let centre = (b as f64 + 0.5) * R_BINS / BINS as f64;
-                l1 += (sum[b] - sum_exact[b]).abs() / k;
+                let err = (sum[b] - sum_exact[b]).abs() / k;
+                l1 += err;
                 l1_centre += (sum[b] / k - Self::vphi(centre)).abs();
                 filled += 1;
+                for (kink, acc) in [0.2, 0.4].iter().zip(kinks.iter_mut()) {
+                    if (centre - kink).abs() < 0.05 {
+                        acc.0 += err;
+                        acc.1 += 1;
+                    }
+                }
             }
         }
         let filled = filled.max(1) as f64;
+        let kink = |k: usize| kinks[k].0 / kinks[k].1.max(1) as f64;
         let (ke0, l0) = (kinetic_energy(start), angular_momentum(start));
         Metrics::from([
             ("l1_vphi".into(), l1 / filled),
@@ -180,6 +190,8 @@ impl Problem<2> for Gresho {
                 per_particle / inside.max(1) as f64,
             ),
             ("vphi_bins".into(), BINS as f64),
+            ("l1_vphi_r02".into(), kink(0)),
+            ("l1_vphi_r04".into(), kink(1)),
             ("ke_loss".into(), 1.0 - kinetic_energy(snap) / ke0),
             ("l_loss".into(), 1.0 - angular_momentum(snap) / l0),
         ])
@@ -205,7 +217,7 @@ impl Problem<2> for Gresho {
     }
 
     fn headline(&self) -> &'static [&'static str] {
-        &["l1_vphi", "l1_vphi_particle", "ke_loss"]
+        &["l1_vphi", "l1_vphi_r02", "l1_vphi_r04", "ke_loss"]
     }
 }
 

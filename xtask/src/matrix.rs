@@ -708,8 +708,10 @@ mod tests {
                 gradient: c.gradient.to_string(),
                 limiter: c.limiter.map(|l| l.to_string()),
                 kernel: "quintic".into(),
+                neighbours: 7.0,
                 n: c.n,
                 t_end: 0.2,
+                outputs: None,
                 dimension: 1,
                 ia_gradh: false,
                 gsph_gradh: false,
@@ -721,6 +723,7 @@ mod tests {
                 .iter()
                 .map(|&(k, v)| (k.to_string(), v))
                 .collect::<BTreeMap<_, _>>(),
+            series: Default::default(),
             particles: 450,
             steps: 123,
             t_reached: 0.2,
@@ -735,6 +738,7 @@ mod tests {
             crate_version: "0.1.0".into(),
             git_commit: "unknown".into(),
             snapshots: vec![],
+            exact: vec![],
         }
     }
 
