@@ -17,7 +17,7 @@ use crate::scheme::disph::Disph;
 use crate::scheme::gsph::{Gsph, PairStar, pair_states};
 use crate::scheme::ssph::Ssph;
 use crate::scheme::{Force, PairInput, Scheme, Viscosity, viscosity};
-use crate::smoothing::{Density, HStatus, Near, OMEGA_MIN, gather, solve_h};
+use crate::smoothing::{Density, HStatus, Near, OMEGA_MIN, PairList, gather_into, solve_h};
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
@@ -188,7 +188,10 @@ pub struct Simulation<const D: usize> {
     dens: Vec<DensityOut>,
     search: Vec<f64>,
     grid: CellGrid<D>,
+    /// Candidates of the h solve (within the search radii).
     list: NeighbourList,
+    /// Separations along `list`; after the density pass only the interacting pairs.
+    pairs: PairList<D>,
     t: f64,
     step: u64,
     dt_next: f64,
@@ -262,6 +265,7 @@ impl<const D: usize> Simulation<D> {
             search: vec![0.0; n],
             grid: CellGrid::new(),
             list: NeighbourList::default(),
+            pairs: PairList::default(),
             t: 0.0,
             step: 0,
             dt_next: 0.0,
@@ -492,12 +496,16 @@ impl<const D: usize> Simulation<D> {
             );
             let (n_ngb, tol) = (self.n_ngb, self.cfg.h_tolerance);
             let dens = &mut self.dens;
+            let parts = self.pairs.layout(list);
             self.pool.install(|| {
-                (0..x.len())
+                parts
                     .into_par_iter()
                     .with_min_len(128)
-                    .map_init(Vec::new, |buf: &mut Vec<Near<D>>, i| {
-                        gather(i, x, list, domain, buf);
+                    .enumerate()
+                    .map(|(i, (slots, len))| {
+                        let n = gather_into(i, x, list, domain, slots);
+                        *len = n as u32;
+                        let buf = &slots[..n];
                         if disph {
                             // number-density constraint, then the energy density at that h
                             let d = solve_h(kernel, buf, |_| 1.0, 1.0, h[i], search[i], n_ngb, tol);
@@ -563,6 +571,7 @@ impl<const D: usize> Simulation<D> {
                 };
                 self.c[i] = (self.gamma * g1 * self.up[i]).sqrt();
             }
+            self.keep_interacting();
             return Ok(());
         }
         let i = self
@@ -574,6 +583,31 @@ impl<const D: usize> Simulation<D> {
             particle: i,
             detail: "search radius still too small after 8 enlargements".into(),
         })
+    }
+
+    /// Drop the candidates that do not interact at the solved h (r >= max(h_i, h_j)): every
+    /// later pass filters on exactly that, so they see the same pairs in the same order.
+    fn keep_interacting(&mut self) {
+        let h = &self.h;
+        let parts = self.pairs.parts();
+        self.pool.install(|| {
+            parts
+                .into_par_iter()
+                .with_min_len(128)
+                .enumerate()
+                .for_each(|(i, (slots, len))| {
+                    let hi = h[i];
+                    let mut k = 0;
+                    for e in 0..*len as usize {
+                        let n = slots[e];
+                        if n.r < hi.max(h[n.j as usize]) {
+                            slots[k] = n;
+                            k += 1;
+                        }
+                    }
+                    *len = k as u32;
+                });
+        });
     }
 
     /// IA matrices and per-particle gradients where the configuration uses them: tau for IA
@@ -600,15 +634,14 @@ impl<const D: usize> Simulation<D> {
             self.balsara.iter_mut().for_each(|b| *b = 1.0);
             return;
         }
-        let (x, m, h, rho, p, v, list, domain, kernel) = (
+        let (x, m, h, rho, p, v, pairs, kernel) = (
             &self.x,
             &self.m,
             &self.h,
             &self.rho,
             &self.p,
             &self.vp,
-            &self.list,
-            &self.domain,
+            &self.pairs,
             &kernel,
         );
         let kappa_max = self.cfg.kappa_max;
@@ -617,10 +650,7 @@ impl<const D: usize> Simulation<D> {
             (0..x.len())
                 .into_par_iter()
                 .with_min_len(128)
-                .map_init(Vec::new, |buf: &mut Vec<Near<D>>, i| {
-                    gather(i, x, list, domain, buf);
-                    moments(kernel, ia, kappa_max, i, buf, h[i], m, rho, p, v)
-                })
+                .map(|i| moments(kernel, ia, kappa_max, i, pairs.of(i), h[i], m, rho, p, v))
                 .collect_into_vec(out);
         });
         if ia != TauWeights::Kernel {
@@ -679,8 +709,7 @@ impl<const D: usize> Simulation<D> {
             disph_gamma: &self.disph_gamma,
             balsara: &self.balsara,
             moments: &self.moments,
-            list: &self.list,
-            domain: &self.domain,
+            pairs: &self.pairs,
             gamma: self.gamma,
             dt: self.dt_last,
         };
@@ -883,8 +912,7 @@ mod tests {
             disph_gamma: &sim.disph_gamma,
             balsara: &sim.balsara,
             moments: &sim.moments,
-            list: &sim.list,
-            domain: &sim.domain,
+            pairs: &sim.pairs,
             gamma: sim.gamma,
             dt: sim.dt_last,
         };

@@ -48,6 +48,92 @@ pub struct Near<const D: usize> {
     pub j: u32,
 }
 
+/// Per-particle neighbour geometry of one evaluation in one flat buffer laid out like a
+/// [`NeighbourList`]: particle i owns the slots of its list and uses the first `len[i]`, in list
+/// order. Filled once per evaluation so that later passes need not recompute separations.
+#[derive(Clone, Debug, Default)]
+pub struct PairList<const D: usize> {
+    offsets: Vec<usize>,
+    len: Vec<u32>,
+    near: Vec<Near<D>>,
+}
+
+impl<const D: usize> PairList<D> {
+    /// Particle i's entries.
+    #[inline(always)]
+    pub fn of(&self, i: usize) -> &[Near<D>] {
+        let s = self.offsets[i];
+        &self.near[s..s + self.len[i] as usize]
+    }
+
+    /// Index of i's first entry in the flat buffer.
+    #[inline(always)]
+    pub fn start(&self, i: usize) -> usize {
+        self.offsets[i]
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.len.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len.is_empty()
+    }
+
+    /// Slots in the flat buffer (the list's entry count).
+    pub fn slots(&self) -> usize {
+        self.near.len()
+    }
+
+    /// Lay the buffer out like `list`; returns every particle's slots and length for filling.
+    pub fn layout(&mut self, list: &NeighbourList) -> Vec<(&mut [Near<D>], &mut u32)> {
+        self.offsets.clone_from(&list.offsets);
+        self.len.resize(list.len(), 0);
+        let empty = Near {
+            dx: Vector::<D>::zeros(),
+            r: 0.0,
+            j: 0,
+        };
+        self.near.resize(list.pairs(), empty);
+        self.parts()
+    }
+
+    /// Every particle's slots and length, as laid out.
+    pub fn parts(&mut self) -> Vec<(&mut [Near<D>], &mut u32)> {
+        let mut out = Vec::with_capacity(self.len.len());
+        let mut rest = &mut self.near[..];
+        for (i, len) in self.len.iter_mut().enumerate() {
+            let (head, tail) = rest.split_at_mut(self.offsets[i + 1] - self.offsets[i]);
+            out.push((head, len));
+            rest = tail;
+        }
+        out
+    }
+}
+
+/// Write i's candidate neighbours (the list, in its fixed order) into `dst`; returns their count.
+#[inline]
+pub fn gather_into<const D: usize>(
+    i: usize,
+    x: &[Vector<D>],
+    list: &NeighbourList,
+    domain: &Domain<D>,
+    dst: &mut [Near<D>],
+) -> usize {
+    let xi = x[i];
+    let js = list.of(i);
+    for (d, &j) in dst.iter_mut().zip(js) {
+        let dx = domain.separation(&xi, &x[j as usize]);
+        *d = Near {
+            dx,
+            r: dx.norm(),
+            j,
+        };
+    }
+    js.len()
+}
+
 /// Fill `buf` with i's candidate neighbours (the list, in its fixed order).
 #[inline]
 pub fn gather<const D: usize>(

@@ -32,7 +32,7 @@ pub struct Gsph<'a, L> {
     pub limiter: L,
     /// Signal-velocity coefficient of the timestep estimate.
     pub beta: f64,
-    /// Star states aligned with the neighbour list (filled by [`pair_states`] for i < j).
+    /// Star states aligned with the pair list slots (filled by [`pair_states`] for i < j).
     pub star: &'a [PairStar],
 }
 
@@ -115,20 +115,20 @@ fn solve_pair<L: Limiter, const D: usize>(
 }
 
 /// Solve every interacting pair once, from its lower-index particle, into `out` (aligned with
-/// the neighbour list entries; entries with j < i are left untouched and never read).
+/// the pair list slots; entries with j < i are left untouched and never read).
 pub fn pair_states<L: Limiter, const D: usize>(
     pool: &rayon::ThreadPool,
     inp: &PairInput<'_, D>,
     lim: &L,
     out: &mut Vec<PairStar>,
 ) {
-    let list = inp.list;
-    out.resize(list.pairs(), PairStar::default());
+    let pairs = inp.pairs;
+    out.resize(pairs.slots(), PairStar::default());
     // disjoint per-particle slices of the flat array, filled in parallel
-    let mut slices: Vec<&mut [PairStar]> = Vec::with_capacity(list.len());
+    let mut slices: Vec<&mut [PairStar]> = Vec::with_capacity(pairs.len());
     let mut rest = &mut out[..];
-    for i in 0..list.len() {
-        let (head, tail) = rest.split_at_mut(list.of(i).len());
+    for i in 0..pairs.len() {
+        let (head, tail) = rest.split_at_mut(pairs.start(i + 1) - pairs.start(i));
         slices.push(head);
         rest = tail;
     }
@@ -138,16 +138,10 @@ pub fn pair_states<L: Limiter, const D: usize>(
             .with_min_len(128)
             .enumerate()
             .for_each(|(i, dst)| {
-                let (xi, hi) = (inp.x[i], inp.h[i]);
-                for (k, &j) in list.of(i).iter().enumerate() {
-                    let j = j as usize;
-                    if j < i {
-                        continue;
-                    }
-                    let dx = inp.domain.separation(&xi, &inp.x[j]);
-                    let r = dx.norm();
-                    if r < hi.max(inp.h[j]) && r > 0.0 {
-                        dst[k] = solve_pair(lim, inp, i, j, &dx, r);
+                for (k, n) in pairs.of(i).iter().enumerate() {
+                    let j = n.j as usize;
+                    if j > i && n.r > 0.0 {
+                        dst[k] = solve_pair(lim, inp, i, j, &n.dx, n.r);
                     }
                 }
             });
@@ -161,13 +155,11 @@ impl<L: Limiter, const D: usize> Scheme<D> for Gsph<'_, L> {
         let fi = inp.f[i] / (rhoi * rhoi);
         let mut acc = Force::<D>::at_rest(ci);
         let mut work = 0.0;
-        let base = inp.list.offsets[i];
-        for (k, &j) in inp.list.of(i).iter().enumerate() {
-            let j = j as usize;
-            let dx = inp.domain.separation(&inp.x[i], &inp.x[j]);
-            let r = dx.norm();
-            if !(r < hi.max(inp.h[j]) && r > 0.0) {
-                continue; // r = 0: no axis for the Riemann problem, and no kernel gradient
+        let base = inp.pairs.start(i);
+        for (k, n) in inp.pairs.of(i).iter().enumerate() {
+            let (j, dx, r) = (n.j as usize, n.dx, n.r);
+            if !(r > 0.0) {
+                continue; // no axis for the Riemann problem, and no kernel gradient
             }
             acc.pairs += 1;
             let star = if i < j {
@@ -177,11 +169,11 @@ impl<L: Limiter, const D: usize> Scheme<D> for Gsph<'_, L> {
             } else {
                 // the pair was solved from j's side, where e is reversed; lists are sorted
                 let at = inp
-                    .list
+                    .pairs
                     .of(j)
-                    .binary_search(&(i as u32))
+                    .binary_search_by_key(&(i as u32), |n| n.j)
                     .expect("symmetric lists");
-                let s = self.star[inp.list.offsets[j] + at];
+                let s = self.star[inp.pairs.start(j) + at];
                 PairStar {
                     p: s.p,
                     u: -s.u,

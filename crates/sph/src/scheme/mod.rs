@@ -8,9 +8,9 @@ pub mod viscosity;
 
 pub use viscosity::Viscosity;
 
-use crate::domain::{Domain, Vector};
+use crate::domain::Vector;
 use crate::gradient::{Moments, PairGradient};
-use crate::neighbours::NeighbourList;
+use crate::smoothing::PairList;
 
 /// Read-only fields of one force evaluation (predicted velocities and energies).
 pub struct PairInput<'a, const D: usize> {
@@ -32,8 +32,8 @@ pub struct PairInput<'a, const D: usize> {
     pub balsara: &'a [f64],
     /// Per-particle gradients (GSPH reconstruction); empty when not computed.
     pub moments: &'a [Moments<D>],
-    pub list: &'a NeighbourList,
-    pub domain: &'a Domain<D>,
+    /// Interacting pairs (r < max(h_i, h_j)) with their separations, in list order.
+    pub pairs: &'a PairList<D>,
     pub gamma: f64,
     /// Step the MUSCL half-step shift uses.
     pub dt: f64,
@@ -77,13 +77,7 @@ pub(crate) fn for_pairs<const D: usize>(
     i: usize,
     mut f: impl FnMut(usize, Vector<D>, f64),
 ) {
-    let (xi, hi) = (inp.x[i], inp.h[i]);
-    for &j in inp.list.of(i) {
-        let j = j as usize;
-        let dx = inp.domain.separation(&xi, &inp.x[j]);
-        let r = dx.norm();
-        if r < hi.max(inp.h[j]) {
-            f(j, dx, r);
-        }
+    for n in inp.pairs.of(i) {
+        f(n.j as usize, n.dx, n.r);
     }
 }
