@@ -59,30 +59,17 @@ impl QuinticSpline {
     }
 
     /// Shape function w(q) and its derivative w'(q).
+    ///
+    /// Branch-free (pair distances are in random order, so branches on q mispredict): the terms
+    /// beyond their knot are exactly 0, so this equals the piecewise form bit for bit.
     #[inline(always)]
     pub fn shape(q: f64) -> (f64, f64) {
-        if q >= 1.0 {
-            return (0.0, 0.0);
-        }
-        let a = 1.0 - q;
-        let a2 = a * a;
-        let a4 = a2 * a2;
-        let mut w = a4 * a;
-        let mut dw = -5.0 * a4;
-        if q < 2.0 / 3.0 {
-            let b = 2.0 / 3.0 - q;
-            let b2 = b * b;
-            let b4 = b2 * b2;
-            w -= 6.0 * b4 * b;
-            dw += 30.0 * b4;
-            if q < 1.0 / 3.0 {
-                let c = 1.0 / 3.0 - q;
-                let c2 = c * c;
-                let c4 = c2 * c2;
-                w += 15.0 * c4 * c;
-                dw -= 75.0 * c4;
-            }
-        }
+        let pos = |t: f64| if t > 0.0 { t } else { 0.0 };
+        let (a, b, c) = (pos(1.0 - q), pos(2.0 / 3.0 - q), pos(1.0 / 3.0 - q));
+        let (a2, b2, c2) = (a * a, b * b, c * c);
+        let (a4, b4, c4) = (a2 * a2, b2 * b2, c2 * c2);
+        let w = a4 * a - 6.0 * b4 * b + 15.0 * c4 * c;
+        let dw = -5.0 * a4 + 30.0 * b4 - 75.0 * c4;
         (w, dw)
     }
 }

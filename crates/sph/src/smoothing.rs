@@ -181,13 +181,12 @@ pub fn solve_h<K: Kernel, const D: usize>(
         let inv_h = 1.0 / h;
         let (mut sw, mut sqdw) = (w_self * w0, 0.0);
         for n in near {
+            // no test on q < 1: shapes vanish beyond the support (w = w' = 0 adds nothing)
             let q = n.r * inv_h;
-            if q < 1.0 {
-                let (w, dw) = kernel.shape::<D>(q);
-                let wj = weight(n.j as usize);
-                sw += wj * w;
-                sqdw += wj * q * dw;
-            }
+            let (w, dw) = kernel.shape::<D>(q);
+            let wj = weight(n.j as usize);
+            sw += wj * w;
+            sqdw += wj * q * dw;
         }
         (sw - target, -sqdw * inv_h, sw, sqdw)
     };

@@ -42,9 +42,12 @@ impl<const D: usize> Scheme<D> for Disph {
             let gbar = (gi + gj) * 0.5;
             acc.a -= (gi * ti + gj * tj + gbar * pi_ij) * mj;
             work += mj * (ti * vij.dot(&gi) + 0.5 * pi_ij * vij.dot(&gbar));
-            if r < hi {
-                acc.vsig = acc.vsig.max(self.visc.signal(ci, cj, w));
-            }
+            let s = if r < hi {
+                self.visc.signal(ci, cj, w)
+            } else {
+                0.0
+            };
+            acc.vsig = acc.vsig.max(s);
         });
         acc.dudt = work;
         acc

@@ -189,10 +189,8 @@ impl<L: Limiter, const D: usize> Scheme<D> for Gsph<'_, L> {
             let mp = inp.m[j] * star.p;
             acc.a -= g * mp;
             work -= mp * g.dot(&(v_star - vi));
-            if r < hi {
-                let w = (vi - vj).dot(&e);
-                acc.vsig = acc.vsig.max(ci + cj - self.beta * w);
-            }
+            let s = ci + cj - self.beta * (vi - vj).dot(&e);
+            acc.vsig = acc.vsig.max(if r < hi { s } else { 0.0 });
         }
         acc.dudt = work;
         acc

@@ -30,9 +30,13 @@ impl<const D: usize> Scheme<D> for Ssph {
             let gbar = (gi + gj) * 0.5;
             acc.a -= (gi * pi_term + gj * pj_term + gbar * pi_ij) * inp.m[j];
             work += inp.m[j] * (pi_term * vij.dot(&gi) + 0.5 * pi_ij * vij.dot(&gbar));
-            if r < hi {
-                acc.vsig = acc.vsig.max(self.visc.signal(ci, cj, w));
-            }
+            // selected, not branched on (vsig >= 2 c_i > 0 ignores the 0)
+            let s = if r < hi {
+                self.visc.signal(ci, cj, w)
+            } else {
+                0.0
+            };
+            acc.vsig = acc.vsig.max(s);
         });
         acc.dudt = work;
         acc
