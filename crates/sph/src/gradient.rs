@@ -187,8 +187,9 @@ pub fn moments<K: Kernel, const D: usize>(
             out.kappa = f64::INFINITY;
         }
     }
-    // kernel operator, difference form: grad f_i = (1/rho_i) sum_j m_j (f_j - f_i) grad_i W_ij
-    for n in near.iter().filter(|n| n.r < h && n.r > 0.0) {
+    // kernel operator, difference form: grad f_i = (1/rho_i) sum_j m_j (f_j - f_i) grad_i W_ij;
+    // no test on r < h (a random branch): beyond the support the terms are exact zeros
+    for n in near.iter().filter(|n| n.r > 0.0) {
         let j = n.j as usize;
         let g = n.dx * (m[j] / rho_i * kernel.dw_dr::<D>(n.r, h) / n.r);
         out.grad_rho += g * (rho[j] - rho_i);

@@ -185,6 +185,8 @@ pub struct Simulation<const D: usize> {
     /// GSPH Riemann solutions, one per interacting pair, aligned with the neighbour list.
     pair_star: Vec<PairStar>,
     force: Vec<Force<D>>,
+    /// The scheme's per-particle factor of the pair terms (see `forces_with`).
+    terms: Vec<f64>,
     dens: Vec<DensityOut>,
     search: Vec<f64>,
     grid: CellGrid<D>,
@@ -261,6 +263,7 @@ impl<const D: usize> Simulation<D> {
             kscale: vec![[0.0; 2]; n],
             pair_star: Vec::new(),
             force: Vec::with_capacity(n),
+            terms: Vec::with_capacity(n),
             dens: Vec::with_capacity(n),
             search: vec![0.0; n],
             grid: CellGrid::new(),
@@ -598,12 +601,11 @@ impl<const D: usize> Simulation<D> {
                 .for_each(|(i, (slots, len))| {
                     let hi = h[i];
                     let mut k = 0;
+                    // unconditional copy and counted keep: no branch on the (random) test
                     for e in 0..*len as usize {
                         let n = slots[e];
-                        if n.r < hi.max(h[n.j as usize]) {
-                            slots[k] = n;
-                            k += 1;
-                        }
+                        slots[k] = n;
+                        k += (n.r < hi.max(h[n.j as usize])) as usize;
                     }
                     *len = k as u32;
                 });
@@ -722,6 +724,13 @@ impl<const D: usize> Simulation<D> {
             *s = kernel_scale::<_, D>(&kernel, h);
         }
         let kscale = &self.kscale;
+        let terms = &mut self.terms;
+        match self.cfg.scheme {
+            SchemeKind::Ssph => Ssph::pressure_terms(&self.f, &self.p, &self.rho, terms),
+            SchemeKind::Gsph => Gsph::<FirstOrder>::gradient_factors(&self.f, &self.rho, terms),
+            SchemeKind::Disph => terms.clear(),
+        }
+        let terms = &self.terms;
         let (pool, out) = (&self.pool, &mut self.force);
         // one match per pass (and one on the kernel in `forces`); each arm runs a loop
         // monomorphised for its combination
@@ -751,11 +760,12 @@ impl<const D: usize> Simulation<D> {
                     limiter: $limiter,
                     beta,
                     star,
+                    frho2: terms,
                 })
             }};
         }
         match (self.cfg.scheme, self.cfg.effective_limiter()) {
-            (SchemeKind::Ssph, _) => with_gradient!(Ssph { visc }),
+            (SchemeKind::Ssph, _) => with_gradient!(Ssph { visc, pterm: terms }),
             (SchemeKind::Disph, _) => with_gradient!(Disph { visc }),
             (SchemeKind::Gsph, Some(LimiterKind::None)) => gsph!(FirstOrder),
             (SchemeKind::Gsph, Some(LimiterKind::Minmod)) => gsph!(Minmod),
@@ -918,10 +928,13 @@ mod tests {
         };
         let mut star = Vec::new();
         pair_states(&sim.pool, &inp, &lim, &mut star);
+        let mut frho2 = Vec::new();
+        Gsph::<FirstOrder>::gradient_factors(&sim.f, &sim.rho, &mut frho2);
         let scheme = Gsph {
             limiter: lim,
             beta: 3.0,
             star: &star,
+            frho2: &frho2,
         };
         let mut out = Vec::new();
         with_kernel!(sim.cfg.kernel, |kernel| {

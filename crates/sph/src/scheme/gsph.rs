@@ -34,6 +34,16 @@ pub struct Gsph<'a, L> {
     pub beta: f64,
     /// Star states aligned with the pair list slots (filled by [`pair_states`] for i < j).
     pub star: &'a [PairStar],
+    /// f_i / rho_i^2 per particle ([`Gsph::gradient_factors`]).
+    pub frho2: &'a [f64],
+}
+
+impl<L> Gsph<'_, L> {
+    /// The per-particle factor f / rho^2 of G_ij, once per evaluation.
+    pub fn gradient_factors(f: &[f64], rho: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+        out.extend((0..rho.len()).map(|i| f[i] / (rho[i] * rho[i])));
+    }
 }
 
 /// Reconstructed states and the exact Riemann solution of the pair (i, j), in i's frame.
@@ -151,8 +161,8 @@ pub fn pair_states<L: Limiter, const D: usize>(
 impl<L: Limiter, const D: usize> Scheme<D> for Gsph<'_, L> {
     #[inline]
     fn force<G: PairGradient<D>>(&self, inp: &PairInput<'_, D>, grad: &G, i: usize) -> Force<D> {
-        let (vi, hi, rhoi, ci) = (inp.v[i], inp.h[i], inp.rho[i], inp.c[i]);
-        let fi = inp.f[i] / (rhoi * rhoi);
+        let (vi, hi, ci) = (inp.v[i], inp.h[i], inp.c[i]);
+        let fi = self.frho2[i];
         let mut acc = Force::<D>::at_rest(ci);
         let mut work = 0.0;
         let base = inp.pairs.start(i);
@@ -182,8 +192,8 @@ impl<L: Limiter, const D: usize> Scheme<D> for Gsph<'_, L> {
             };
             let (gi, gj) = grad.pair(i, j, &dx, r, hi, inp.h[j]);
             let e = dx / r;
-            let (vj, rhoj, cj) = (inp.v[j], inp.rho[j], inp.c[j]);
-            let g = gi * fi + gj * (inp.f[j] / (rhoj * rhoj));
+            let (vj, cj) = (inp.v[j], inp.c[j]);
+            let g = gi * fi + gj * self.frho2[j];
             let vbar = (vi + vj) * 0.5;
             let v_star = e * star.u + vbar - e * vbar.dot(&e);
             let mp = inp.m[j] * star.p;

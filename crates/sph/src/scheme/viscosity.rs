@@ -17,9 +17,10 @@ impl Viscosity {
     /// Pi_ij for an approaching pair (w < 0), else 0. `balsara` is the pair-averaged switch.
     #[inline(always)]
     pub fn pi(&self, ci: f64, cj: f64, w: f64, rho_i: f64, rho_j: f64, balsara: f64) -> f64 {
-        // computed for every pair and selected: a branch on the sign of w mispredicts
-        let pi = -self.alpha * balsara * self.signal(ci, cj, w) * w / (rho_i + rho_j);
-        if w < 0.0 { pi } else { 0.0 }
+        // w clamped rather than branched on (the sign of w is random over a list); a receding
+        // pair gives -0
+        let w = w.min(0.0);
+        -self.alpha * balsara * self.signal(ci, cj, w) * w / (rho_i + rho_j)
     }
 }
 
