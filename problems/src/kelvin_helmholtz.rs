@@ -111,7 +111,7 @@ pub fn growth_fit(series: &[(f64, f64)]) -> Option<(f64, f64, f64, usize)> {
         .filter(|s| s.0 > 0.1)
         .copied()
         .collect();
-    if pts.len() < 3 || pts.iter().any(|s| !(s.1 > 0.0)) {
+    if pts.len() < 3 || pts.iter().any(|s| s.1.is_nan() || s.1 <= 0.0) {
         return None;
     }
     let n = pts.len() as f64;
@@ -180,7 +180,7 @@ impl Problem<2> for KelvinHelmholtz {
     }
 
     fn scene(&self, n: usize) -> Result<Scene<2>, ProblemError> {
-        if n < 16 || n % 4 != 0 {
+        if n < 16 || !n.is_multiple_of(4) {
             return Err(ProblemError::Resolution {
                 problem: "kh",
                 n: n as i64,
@@ -228,7 +228,7 @@ impl Problem<2> for KelvinHelmholtz {
         ])
     }
 
-    fn from_series(&self, series: &Series) -> Metrics {
+    fn series_metrics(&self, series: &Series) -> Metrics {
         let mut m = Metrics::from([("omega_linear".into(), self.omega())]);
         if let Some((rate, t0, t1, k)) = series.get("mode_amplitude").and_then(|s| growth_fit(s)) {
             m.insert("growth_rate".into(), rate);

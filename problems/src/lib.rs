@@ -104,7 +104,7 @@ pub trait Problem<const D: usize>: Sync + Send {
         Metrics::new()
     }
     /// Metrics derived from the whole series (e.g. a fitted growth rate).
-    fn from_series(&self, _series: &Series) -> Metrics {
+    fn series_metrics(&self, _series: &Series) -> Metrics {
         Metrics::new()
     }
     /// Exact curves at time t with about `samples` points, where the problem has them.

@@ -102,7 +102,7 @@ impl Problem<2> for Square {
     fn scene(&self, n: usize) -> Result<Scene<2>, ProblemError> {
         // equal masses need dx_light / dx_dense = sqrt(rho_dense / rho_light) = 2 on a lattice
         // that also fits the square: the dense lattice has n per side, the light one n per unit
-        if n < 8 || n % 2 != 0 {
+        if n < 8 || !n.is_multiple_of(2) {
             return Err(ProblemError::Resolution {
                 problem: "square",
                 n: n as i64,

@@ -179,7 +179,7 @@ fn run_dim<const D: usize>(
         }
         if t_stop == t_end {
             metrics = problem.measure(&snap, &start);
-            metrics.extend(problem.from_series(&series));
+            metrics.extend(problem.series_metrics(&series));
             // JSON has no NaN: a metric that could not be formed is left out
             metrics.retain(|_, v| v.is_finite());
         }
