@@ -14,9 +14,9 @@ use crate::limiter::{FirstOrder, Minmod, Superbee, VanAlbada, VanLeer};
 use crate::neighbours::{CellGrid, NeighbourList, build_lists};
 use crate::particles::{Particles, Snapshot};
 use crate::scheme::disph::Disph;
-use crate::scheme::gsph::{Gsph, PairStar, pair_states};
-use crate::scheme::ssph::Ssph;
-use crate::scheme::{Force, PairInput, Scheme, Viscosity, viscosity};
+use crate::scheme::gsph::{Gsph, GsphPair};
+use crate::scheme::ssph::{Ssph, SsphPair};
+use crate::scheme::{Force, PairInput, Scheme, Viscosity, pairwise_forces, viscosity};
 use crate::smoothing::{Density, HStatus, Near, OMEGA_MIN, PairList, gather_into, solve_h};
 
 /// Why a run stopped early.
@@ -182,8 +182,9 @@ pub struct Simulation<const D: usize> {
     moments: Vec<Moments<D>>,
     /// Per-particle kernel-gradient factors of the current h (see `kernel_scale`).
     kscale: Vec<[f64; 2]>,
-    /// GSPH Riemann solutions, one per interacting pair, aligned with the neighbour list.
-    pair_star: Vec<PairStar>,
+    /// Pair records of the pairwise schemes, one per unordered interacting pair.
+    ssph_pairs: Vec<SsphPair<D>>,
+    gsph_pairs: Vec<GsphPair<D>>,
     force: Vec<Force<D>>,
     /// The scheme's per-particle factor of the pair terms (see `forces_with`).
     terms: Vec<f64>,
@@ -261,7 +262,8 @@ impl<const D: usize> Simulation<D> {
             balsara: vec![1.0; n],
             moments: Vec::new(),
             kscale: vec![[0.0; 2]; n],
-            pair_star: Vec::new(),
+            ssph_pairs: Vec::new(),
+            gsph_pairs: Vec::new(),
             force: Vec::with_capacity(n),
             terms: Vec::with_capacity(n),
             dens: Vec::with_capacity(n),
@@ -610,6 +612,9 @@ impl<const D: usize> Simulation<D> {
                     *len = k as u32;
                 });
         });
+        if self.cfg.scheme != SchemeKind::Disph {
+            self.pairs.number_pairs();
+        }
     }
 
     /// IA matrices and per-particle gradients where the configuration uses them: tau for IA
@@ -736,37 +741,39 @@ impl<const D: usize> Simulation<D> {
         // monomorphised for its combination
         let ia = self.cfg.gradient != GradientKind::Std;
         macro_rules! with_gradient {
-            ($scheme:expr) => {
+            ($run:ident, $scheme:expr $(, $recs:expr)?) => {
                 if ia {
                     let grad = IaGradient {
                         kernel,
                         moments: inp.moments,
                     };
-                    gather_forces(pool, &inp, &$scheme, &grad, out)
+                    $run(pool, &inp, &$scheme, &grad, $($recs,)? out)
                 } else {
                     let grad = KernelGradient {
                         kernel,
                         scale: kscale,
                     };
-                    gather_forces(pool, &inp, &$scheme, &grad, out)
+                    $run(pool, &inp, &$scheme, &grad, $($recs,)? out)
                 }
             };
         }
-        let star = &mut self.pair_star;
+        let (ssph_pairs, gsph_pairs) = (&mut self.ssph_pairs, &mut self.gsph_pairs);
         macro_rules! gsph {
             ($limiter:expr) => {{
-                pair_states(pool, &inp, &$limiter, star);
-                with_gradient!(Gsph {
+                let scheme = Gsph {
                     limiter: $limiter,
                     beta,
-                    star,
                     frho2: terms,
-                })
+                };
+                with_gradient!(pairwise_forces, scheme, gsph_pairs)
             }};
         }
         match (self.cfg.scheme, self.cfg.effective_limiter()) {
-            (SchemeKind::Ssph, _) => with_gradient!(Ssph { visc, pterm: terms }),
-            (SchemeKind::Disph, _) => with_gradient!(Disph { visc }),
+            (SchemeKind::Ssph, _) => {
+                let scheme = Ssph { visc, pterm: terms };
+                with_gradient!(pairwise_forces, scheme, ssph_pairs)
+            }
+            (SchemeKind::Disph, _) => with_gradient!(gather_forces, Disph { visc }),
             (SchemeKind::Gsph, Some(LimiterKind::None)) => gsph!(FirstOrder),
             (SchemeKind::Gsph, Some(LimiterKind::Minmod)) => gsph!(Minmod),
             (SchemeKind::Gsph, Some(LimiterKind::VanAlbada)) => gsph!(VanAlbada),
@@ -926,16 +933,14 @@ mod tests {
             gamma: sim.gamma,
             dt: sim.dt_last,
         };
-        let mut star = Vec::new();
-        pair_states(&sim.pool, &inp, &lim, &mut star);
         let mut frho2 = Vec::new();
         Gsph::<FirstOrder>::gradient_factors(&sim.f, &sim.rho, &mut frho2);
         let scheme = Gsph {
             limiter: lim,
             beta: 3.0,
-            star: &star,
             frho2: &frho2,
         };
+        let mut recs = Vec::new();
         let mut out = Vec::new();
         with_kernel!(sim.cfg.kernel, |kernel| {
             let scale: Vec<[f64; 2]> = sim
@@ -947,7 +952,7 @@ mod tests {
                 kernel,
                 scale: &scale,
             };
-            gather_forces(&sim.pool, &inp, &scheme, &grad, &mut out)
+            pairwise_forces(&sim.pool, &inp, &scheme, &grad, &mut recs, &mut out)
         });
         out
     }

@@ -56,6 +56,11 @@ pub struct PairList<const D: usize> {
     offsets: Vec<usize>,
     len: Vec<u32>,
     near: Vec<Near<D>>,
+    /// Per slot, the number of its unordered pair (see [`PairList::number_pairs`]).
+    pair_id: Vec<u32>,
+    /// First pair number of each particle's entries with j > i (n + 1 values).
+    upper_start: Vec<usize>,
+    cursor: Vec<usize>,
 }
 
 impl<const D: usize> PairList<D> {
@@ -97,6 +102,57 @@ impl<const D: usize> PairList<D> {
         };
         self.near.resize(list.pairs(), empty);
         self.parts()
+    }
+
+    /// Number the unordered pairs: i's entries with j > i (the tail of its ascending list) get
+    /// the consecutive numbers from `upper_start[i]`, and each entry with j < i the number of its
+    /// twin in j's list. Call after the lengths are final.
+    pub fn number_pairs(&mut self) {
+        let n = self.len();
+        self.upper_start.resize(n + 1, 0);
+        self.pair_id.resize(self.near.len(), 0);
+        // One pass in i order: the lower entries of j (i < j, ascending) are met in list order,
+        // so a cursor per particle finds each twin without a search.
+        let cursor = &mut self.cursor;
+        cursor.clear();
+        cursor.extend_from_slice(&self.offsets[..n]);
+        let mut id = 0;
+        for i in 0..n {
+            self.upper_start[i] = id;
+            let s = self.offsets[i];
+            let of = &self.near[s..s + self.len[i] as usize];
+            for (k, e) in of.iter().enumerate() {
+                let j = e.j as usize;
+                if j > i {
+                    self.pair_id[s + k] = id as u32;
+                    self.pair_id[cursor[j]] = id as u32;
+                    cursor[j] += 1;
+                    id += 1;
+                }
+            }
+        }
+        self.upper_start[n] = id;
+        assert!(id <= u32::MAX as usize, "too many pairs");
+    }
+
+    /// Number of unordered pairs (after [`PairList::number_pairs`]).
+    pub fn pair_count(&self) -> usize {
+        self.upper_start.last().copied().unwrap_or(0)
+    }
+
+    /// Pair numbers of i's entries, aligned with [`PairList::of`].
+    #[inline(always)]
+    pub fn ids_of(&self, i: usize) -> &[u32] {
+        let s = self.offsets[i];
+        &self.pair_id[s..s + self.len[i] as usize]
+    }
+
+    /// i's entries with j > i and their pair numbers' start.
+    #[inline(always)]
+    pub fn upper_of(&self, i: usize) -> (&[Near<D>], usize) {
+        let of = self.of(i);
+        let k = of.len() - (self.upper_start[i + 1] - self.upper_start[i]);
+        (&of[k..], self.upper_start[i])
     }
 
     /// Every particle's slots and length, as laid out.

@@ -10,12 +10,12 @@
 //! Every pair term is bitwise antisymmetric: the reconstruction, the limiters and the
 //! Riemann solver all map (i, j) to (j, i) by exact negations.
 
-use rayon::prelude::*;
-
-use super::{Force, PairInput, Scheme};
+use super::{Force, PairInput, Pairwise};
+use crate::domain::Vector;
 use crate::gradient::PairGradient;
 use crate::limiter::{Limiter, reconstruct};
 use crate::riemann::{Primitive, star_pu};
+use crate::smoothing::Near;
 
 /// Riemann solution of one pair seen from its lower-index particle i (e from j to i):
 /// p* and the contact velocity along e. From j's side it is (p*, -u*).
@@ -32,8 +32,6 @@ pub struct Gsph<'a, L> {
     pub limiter: L,
     /// Signal-velocity coefficient of the timestep estimate.
     pub beta: f64,
-    /// Star states aligned with the pair list slots (filled by [`pair_states`] for i < j).
-    pub star: &'a [PairStar],
     /// f_i / rho_i^2 per particle ([`Gsph::gradient_factors`]).
     pub frho2: &'a [f64],
 }
@@ -124,83 +122,80 @@ fn solve_pair<L: Limiter, const D: usize>(
     PairStar { p, u, first_order }
 }
 
-/// Solve every interacting pair once, from its lower-index particle, into `out` (aligned with
-/// the pair list slots; entries with j < i are left untouched and never read).
-pub fn pair_states<L: Limiter, const D: usize>(
-    pool: &rayon::ThreadPool,
-    inp: &PairInput<'_, D>,
-    lim: &L,
-    out: &mut Vec<PairStar>,
-) {
-    let pairs = inp.pairs;
-    out.resize(pairs.slots(), PairStar::default());
-    // disjoint per-particle slices of the flat array, filled in parallel
-    let mut slices: Vec<&mut [PairStar]> = Vec::with_capacity(pairs.len());
-    let mut rest = &mut out[..];
-    for i in 0..pairs.len() {
-        let (head, tail) = rest.split_at_mut(pairs.start(i + 1) - pairs.start(i));
-        slices.push(head);
-        rest = tail;
-    }
-    pool.install(|| {
-        slices
-            .into_par_iter()
-            .with_min_len(128)
-            .enumerate()
-            .for_each(|(i, dst)| {
-                for (k, n) in pairs.of(i).iter().enumerate() {
-                    let j = n.j as usize;
-                    if j > i && n.r > 0.0 {
-                        dst[k] = solve_pair(lim, inp, i, j, &n.dx, n.r);
-                    }
-                }
-            });
-    });
+/// One pair's terms from its lower-index side i (r > 0): G_ij, the interface velocity V*_ij
+/// (the same from both sides), p* and the signal velocity.
+#[derive(Clone, Copy, Debug)]
+pub struct GsphPair<const D: usize> {
+    g: Vector<D>,
+    v_star: Vector<D>,
+    p: f64,
+    s: f64,
+    first_order: bool,
 }
 
-impl<L: Limiter, const D: usize> Scheme<D> for Gsph<'_, L> {
+impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
+    type Rec = GsphPair<D>;
+    const EMPTY: GsphPair<D> = {
+        let z = Vector::<D>::from_array_storage(nalgebra::ArrayStorage([[0.0; D]; 1]));
+        GsphPair {
+            g: z,
+            v_star: z,
+            p: 0.0,
+            s: 0.0,
+            first_order: false,
+        }
+    };
+
     #[inline]
-    fn force<G: PairGradient<D>>(&self, inp: &PairInput<'_, D>, grad: &G, i: usize) -> Force<D> {
-        let (vi, hi, ci) = (inp.v[i], inp.h[i], inp.c[i]);
-        let fi = self.frho2[i];
-        let mut acc = Force::<D>::at_rest(ci);
+    fn record<G: PairGradient<D>>(
+        &self,
+        inp: &PairInput<'_, D>,
+        grad: &G,
+        i: usize,
+        n: &Near<D>,
+    ) -> GsphPair<D> {
+        let (j, dx, r) = (n.j as usize, n.dx, n.r);
+        if !(r > 0.0) {
+            return Self::EMPTY; // no axis for the Riemann problem (never gathered)
+        }
+        let star = solve_pair(&self.limiter, inp, i, j, &dx, r);
+        let (gi, gj) = grad.pair(i, j, &dx, r, inp.h[i], inp.h[j]);
+        let e = dx / r;
+        let (vi, vj) = (inp.v[i], inp.v[j]);
+        let vbar = (vi + vj) * 0.5;
+        GsphPair {
+            g: gi * self.frho2[i] + gj * self.frho2[j],
+            v_star: e * star.u + vbar - e * vbar.dot(&e),
+            p: star.p,
+            s: inp.c[i] + inp.c[j] - self.beta * (vi - vj).dot(&e),
+            first_order: star.first_order,
+        }
+    }
+
+    #[inline]
+    fn gather<'r, I>(&self, inp: &PairInput<'_, D>, i: usize, pairs: I) -> Force<D>
+    where
+        GsphPair<D>: 'r,
+        I: Iterator<Item = (&'r Near<D>, &'r GsphPair<D>, bool)>,
+    {
+        let (vi, hi) = (inp.v[i], inp.h[i]);
+        let mut acc = Force::<D>::at_rest(inp.c[i]);
         let mut work = 0.0;
-        let base = inp.pairs.start(i);
-        for (k, n) in inp.pairs.of(i).iter().enumerate() {
-            let (j, dx, r) = (n.j as usize, n.dx, n.r);
-            if !(r > 0.0) {
+        for (n, rec, own) in pairs {
+            if !(n.r > 0.0) {
                 continue; // no axis for the Riemann problem, and no kernel gradient
             }
             acc.pairs += 1;
-            let star = if i < j {
-                let s = self.star[base + k];
-                acc.first_order_pairs += s.first_order as u32;
-                s
+            let g = if own {
+                acc.first_order_pairs += rec.first_order as u32;
+                rec.g
             } else {
-                // the pair was solved from j's side, where e is reversed; lists are sorted
-                let at = inp
-                    .pairs
-                    .of(j)
-                    .binary_search_by_key(&(i as u32), |n| n.j)
-                    .expect("symmetric lists");
-                let s = self.star[inp.pairs.start(j) + at];
-                PairStar {
-                    p: s.p,
-                    u: -s.u,
-                    first_order: s.first_order,
-                }
+                -rec.g
             };
-            let (gi, gj) = grad.pair(i, j, &dx, r, hi, inp.h[j]);
-            let e = dx / r;
-            let (vj, cj) = (inp.v[j], inp.c[j]);
-            let g = gi * fi + gj * self.frho2[j];
-            let vbar = (vi + vj) * 0.5;
-            let v_star = e * star.u + vbar - e * vbar.dot(&e);
-            let mp = inp.m[j] * star.p;
+            let mp = inp.m[n.j as usize] * rec.p;
             acc.a -= g * mp;
-            work -= mp * g.dot(&(v_star - vi));
-            let s = ci + cj - self.beta * (vi - vj).dot(&e);
-            acc.vsig = acc.vsig.max(if r < hi { s } else { 0.0 });
+            work -= mp * g.dot(&(rec.v_star - vi));
+            acc.vsig = acc.vsig.max(if n.r < hi { rec.s } else { 0.0 });
         }
         acc.dudt = work;
         acc

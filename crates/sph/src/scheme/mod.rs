@@ -8,9 +8,11 @@ pub mod viscosity;
 
 pub use viscosity::Viscosity;
 
+use rayon::prelude::*;
+
 use crate::domain::Vector;
 use crate::gradient::{Moments, PairGradient};
-use crate::smoothing::PairList;
+use crate::smoothing::{Near, PairList};
 
 /// Read-only fields of one force evaluation (predicted velocities and energies).
 pub struct PairInput<'a, const D: usize> {
@@ -67,6 +69,75 @@ impl<const D: usize> Force<D> {
 /// One hydrodynamics formulation: the gather over i's neighbours.
 pub trait Scheme<const D: usize>: Sync {
     fn force<G: PairGradient<D>>(&self, inp: &PairInput<'_, D>, grad: &G, i: usize) -> Force<D>;
+}
+
+/// A formulation whose pair terms are evaluated once per unordered pair, from the lower index,
+/// into a record, and gathered per particle in list order. Seen from j every term of the pair
+/// is the exact negation or a copy of i's (negated separations and gradients, commutative
+/// sums), so each gathered sum equals the per-particle form bit for bit, at half the pair work.
+pub trait Pairwise<const D: usize>: Sync {
+    type Rec: Copy + Send + Sync;
+    /// Filler for the record buffer.
+    const EMPTY: Self::Rec;
+    /// The record of pair (i, n.j), i < n.j.
+    fn record<G: PairGradient<D>>(
+        &self,
+        inp: &PairInput<'_, D>,
+        grad: &G,
+        i: usize,
+        n: &Near<D>,
+    ) -> Self::Rec;
+    /// i's force from its entries (n, record, own) in list order; `own` when i is the pair's
+    /// lower index (the record was taken from i's side).
+    fn gather<'r, I>(&self, inp: &PairInput<'_, D>, i: usize, pairs: I) -> Force<D>
+    where
+        Self::Rec: 'r,
+        I: Iterator<Item = (&'r Near<D>, &'r Self::Rec, bool)>;
+}
+
+/// Every particle's force under a [`Pairwise`] scheme: the pair records (in parallel over
+/// particles, each writing its own numbered range), then the per-particle gathers.
+pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
+    pool: &rayon::ThreadPool,
+    inp: &PairInput<'_, D>,
+    scheme: &S,
+    grad: &G,
+    recs: &mut Vec<S::Rec>,
+    out: &mut Vec<Force<D>>,
+) {
+    let pairs = inp.pairs;
+    let n = pairs.len();
+    recs.resize(pairs.pair_count(), S::EMPTY);
+    let mut parts = Vec::with_capacity(n);
+    let mut rest = &mut recs[..];
+    for i in 0..n {
+        let (head, tail) = rest.split_at_mut(pairs.upper_of(i).0.len());
+        parts.push(head);
+        rest = tail;
+    }
+    pool.install(|| {
+        parts
+            .into_par_iter()
+            .with_min_len(128)
+            .enumerate()
+            .for_each(|(i, dst)| {
+                for (d, e) in dst.iter_mut().zip(pairs.upper_of(i).0) {
+                    *d = scheme.record(inp, grad, i, e);
+                }
+            });
+    });
+    let recs = &*recs;
+    pool.install(|| {
+        (0..n)
+            .into_par_iter()
+            .with_min_len(128)
+            .map(|i| {
+                let entries = pairs.of(i).iter().zip(pairs.ids_of(i));
+                let it = entries.map(|(e, &id)| (e, &recs[id as usize], e.j as usize > i));
+                scheme.gather(inp, i, it)
+            })
+            .collect_into_vec(out);
+    });
 }
 
 /// Visit i's interacting neighbours (r < max(h_i, h_j)) in list order with

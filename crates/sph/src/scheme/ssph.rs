@@ -1,8 +1,10 @@
 //! Standard SPH, density-energy formulation with grad-h terms (Springel & Hernquist 2002;
 //! physics.md §2.1) and signal-velocity viscosity with the Balsara switch.
 
-use super::{Force, PairInput, Scheme, Viscosity, for_pairs};
+use super::{Force, PairInput, Pairwise, Viscosity};
+use crate::domain::Vector;
 use crate::gradient::PairGradient;
+use crate::smoothing::Near;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Ssph<'a> {
@@ -19,35 +21,75 @@ impl Ssph<'_> {
     }
 }
 
-impl<const D: usize> Scheme<D> for Ssph<'_> {
+/// One pair's terms, from i's side (i < j): F = gi P_i' + gj P_j' + gbar Pi_ij (P' = f P/rho^2),
+/// the two pressure works, the viscous work and the signal velocity.
+#[derive(Clone, Copy, Debug)]
+pub struct SsphPair<const D: usize> {
+    f: Vector<D>,
+    e_i: f64,
+    e_j: f64,
+    q: f64,
+    s: f64,
+}
+
+impl<const D: usize> Pairwise<D> for Ssph<'_> {
+    type Rec = SsphPair<D>;
+    const EMPTY: SsphPair<D> = SsphPair {
+        f: Vector::<D>::from_array_storage(nalgebra::ArrayStorage([[0.0; D]; 1])),
+        e_i: 0.0,
+        e_j: 0.0,
+        q: 0.0,
+        s: 0.0,
+    };
+
     #[inline]
-    fn force<G: PairGradient<D>>(&self, inp: &PairInput<'_, D>, grad: &G, i: usize) -> Force<D> {
-        let (vi, hi, rhoi, ci, bi) = (inp.v[i], inp.h[i], inp.rho[i], inp.c[i], inp.balsara[i]);
-        let pi_term = self.pterm[i];
-        let mut acc = Force::<D>::at_rest(ci);
+    fn record<G: PairGradient<D>>(
+        &self,
+        inp: &PairInput<'_, D>,
+        grad: &G,
+        i: usize,
+        n: &Near<D>,
+    ) -> SsphPair<D> {
+        let (j, dx, r) = (n.j as usize, n.dx, n.r);
+        let (gi, gj) = grad.pair(i, j, &dx, r, inp.h[i], inp.h[j]);
+        let vij = inp.v[i] - inp.v[j];
+        let w = if r > 0.0 { vij.dot(&dx) / r } else { 0.0 };
+        let (pi_term, pj_term) = (self.pterm[i], self.pterm[j]);
+        let (ci, cj) = (inp.c[i], inp.c[j]);
+        let bal = 0.5 * (inp.balsara[i] + inp.balsara[j]);
+        let pi_ij = self.visc.pi(ci, cj, w, inp.rho[i], inp.rho[j], bal);
+        let gbar = (gi + gj) * 0.5;
+        SsphPair {
+            f: gi * pi_term + gj * pj_term + gbar * pi_ij,
+            e_i: pi_term * vij.dot(&gi),
+            e_j: pj_term * vij.dot(&gj),
+            q: 0.5 * pi_ij * vij.dot(&gbar),
+            s: self.visc.signal(ci, cj, w),
+        }
+    }
+
+    #[inline]
+    fn gather<'r, I>(&self, inp: &PairInput<'_, D>, i: usize, pairs: I) -> Force<D>
+    where
+        SsphPair<D>: 'r,
+        I: Iterator<Item = (&'r Near<D>, &'r SsphPair<D>, bool)>,
+    {
+        let hi = inp.h[i];
+        let mut acc = Force::<D>::at_rest(inp.c[i]);
         let mut work = 0.0;
-        for_pairs(inp, i, |j, dx, r| {
+        for (n, rec, own) in pairs {
             acc.pairs += 1;
-            let (gi, gj) = grad.pair(i, j, &dx, r, hi, inp.h[j]);
-            let vij = vi - inp.v[j];
-            let w = if r > 0.0 { vij.dot(&dx) / r } else { 0.0 };
-            let rhoj = inp.rho[j];
-            let pj_term = self.pterm[j];
-            let cj = inp.c[j];
-            let pi_ij = self
-                .visc
-                .pi(ci, cj, w, rhoi, rhoj, 0.5 * (bi + inp.balsara[j]));
-            let gbar = (gi + gj) * 0.5;
-            acc.a -= (gi * pi_term + gj * pj_term + gbar * pi_ij) * inp.m[j];
-            work += inp.m[j] * (pi_term * vij.dot(&gi) + 0.5 * pi_ij * vij.dot(&gbar));
-            // selected, not branched on (vsig >= 2 c_i > 0 ignores the 0)
-            let s = if r < hi {
-                self.visc.signal(ci, cj, w)
+            let mj = inp.m[n.j as usize];
+            let (f, e) = if own {
+                (rec.f, rec.e_i)
             } else {
-                0.0
+                (-rec.f, rec.e_j)
             };
-            acc.vsig = acc.vsig.max(s);
-        });
+            acc.a -= f * mj;
+            work += mj * (e + rec.q);
+            // selected, not branched on (vsig >= 2 c_i > 0 ignores the 0)
+            acc.vsig = acc.vsig.max(if n.r < hi { rec.s } else { 0.0 });
+        }
         acc.dudt = work;
         acc
     }
