@@ -129,6 +129,27 @@ pub fn invert_tau<const D: usize>(tau: &Matrix<D>, h: f64) -> Option<(Matrix<D>,
     kappa.is_finite().then(|| (inv * s, kappa))
 }
 
+/// grad v of particle i with the kernel operator, exactly as [`moments`] forms it (so `near` may
+/// hold candidates beyond h: they add exact zeros).
+pub fn kernel_grad_v<K: Kernel, const D: usize>(
+    kernel: &K,
+    i: usize,
+    near: &[crate::smoothing::Near<D>],
+    h: f64,
+    rho_i: f64,
+    m: &[f64],
+    v: &[Vector<D>],
+) -> Matrix<D> {
+    let v_i = v[i];
+    let mut gv = Matrix::<D>::zeros();
+    for n in near.iter().filter(|n| n.r > 0.0) {
+        let j = n.j as usize;
+        let g = n.dx * (m[j] / rho_i * kernel.dw_dr::<D>(n.r, h) / n.r);
+        gv += (v[j] - v_i) * g.transpose();
+    }
+    gv
+}
+
 /// Gradient data of particle i. `near` lists (dx = r_i - r_j, r, j) for candidates; only
 /// r < h_i contributes. `f` holds the fields (rho, p, v) whose gradients are wanted.
 #[allow(clippy::too_many_arguments)]
@@ -187,7 +208,8 @@ pub fn moments<K: Kernel, const D: usize>(
             out.kappa = f64::INFINITY;
         }
     }
-    // kernel operator, difference form: grad f_i = (1/rho_i) sum_j m_j (f_j - f_i) grad_i W_ij;
+    // kernel operator, difference form: grad f_i = (1/rho_i) sum_j m_j (f_j - f_i) grad_i W_ij
+    // (grad v as in `kernel_grad_v`, bit for bit);
     // no test on r < h (a random branch): beyond the support the terms are exact zeros
     for n in near.iter().filter(|n| n.r > 0.0) {
         let j = n.j as usize;

@@ -7,7 +7,8 @@ use crate::config::{ConfigError, GradientKind, LimiterKind, SchemeKind, SolverCo
 use crate::diagnostics::Totals;
 use crate::domain::{Domain, Vector};
 use crate::gradient::{
-    IaGradient, KernelGradient, Moments, PairGradient, TauWeights, kernel_scale, moments,
+    IaGradient, KernelGradient, Matrix, Moments, PairGradient, TauWeights, kernel_grad_v,
+    kernel_scale, moments,
 };
 use crate::kernel::{Kernel, ball_factor, with_kernel};
 use crate::limiter::{FirstOrder, Minmod, Superbee, VanAlbada, VanLeer};
@@ -475,6 +476,15 @@ impl<const D: usize> Simulation<D> {
             *s = SEARCH_FACTOR * h;
         }
         let disph = self.cfg.scheme == SchemeKind::Disph;
+        // With the kernel operator and no reconstruction, grad v feeds only the Balsara switch
+        // and needs nothing but i's own density: taken here, on the separations at hand.
+        let fused_balsara = self.uses_balsara()
+            && self.cfg.gradient == GradientKind::Std
+            && !self
+                .cfg
+                .effective_limiter()
+                .is_some_and(|l| l != LimiterKind::None);
+        let (gamma, g1) = (self.gamma, self.gamma - 1.0);
         for attempt in 0..8 {
             if let Some(i) = self.search.iter().position(|&s| !(s < rmax)) {
                 return Err(FailureReason::SmoothingLength {
@@ -489,10 +499,11 @@ impl<const D: usize> Simulation<D> {
             let (x, search, domain) = (&self.x, &self.search, &self.domain);
             self.pool
                 .install(|| build_lists(grid, x, search, domain, list));
-            let (x, m, up, h, search, list, domain, kernel) = (
+            let (x, m, up, vp, h, search, list, domain, kernel) = (
                 &self.x,
                 &self.m,
                 &self.up,
+                &self.vp,
                 &self.h,
                 &self.search,
                 &self.list,
@@ -511,7 +522,7 @@ impl<const D: usize> Simulation<D> {
                         let n = gather_into(i, x, list, domain, slots);
                         *len = n as u32;
                         let buf = &slots[..n];
-                        if disph {
+                        let mut o = if disph {
                             // number-density constraint, then the energy density at that h
                             let d = solve_h(kernel, buf, |_| 1.0, 1.0, h[i], search[i], n_ngb, tol);
                             disph_sums(kernel, buf, d, i, m, up)
@@ -525,8 +536,15 @@ impl<const D: usize> Simulation<D> {
                                 f,
                                 q: 0.0,
                                 disph_gamma: 0.0,
+                                balsara: 1.0,
                             }
+                        };
+                        if fused_balsara && o.d.status == HStatus::Converged && o.rho > 0.0 {
+                            let g = kernel_grad_v(kernel, i, buf, o.d.h, o.rho, m, vp);
+                            let c = (gamma * g1 * up[i]).sqrt();
+                            o.balsara = balsara_of(&g, c, o.d.h);
                         }
+                        o
                     })
                     .collect_into_vec(dens);
             });
@@ -556,7 +574,6 @@ impl<const D: usize> Simulation<D> {
                 SchemeKind::Ssph | SchemeKind::Disph => !ia || self.cfg.ia_gradh,
                 SchemeKind::Gsph => self.cfg.gsph_gradh && (!ia || self.cfg.ia_gradh),
             };
-            let g1 = self.gamma - 1.0;
             for (i, o) in self.dens.iter().enumerate() {
                 self.counters.h_iterations += o.d.iterations as u64;
                 if !(o.rho > 0.0) {
@@ -574,7 +591,10 @@ impl<const D: usize> Simulation<D> {
                 } else {
                     g1 * o.rho * self.up[i]
                 };
-                self.c[i] = (self.gamma * g1 * self.up[i]).sqrt();
+                self.c[i] = (gamma * g1 * self.up[i]).sqrt();
+                if fused_balsara {
+                    self.balsara[i] = o.balsara;
+                }
             }
             self.keep_interacting();
             return Ok(());
@@ -617,6 +637,11 @@ impl<const D: usize> Simulation<D> {
         }
     }
 
+    /// Whether the viscosity uses the Balsara switch.
+    fn uses_balsara(&self) -> bool {
+        D > 1 && self.cfg.balsara && self.cfg.scheme != SchemeKind::Gsph
+    }
+
     /// IA matrices and per-particle gradients where the configuration uses them: tau for IA
     /// gradients, grad rho / grad P / grad v for GSPH reconstruction, grad v for the Balsara
     /// switch. All with the run's gradient operator, in difference form.
@@ -635,10 +660,13 @@ impl<const D: usize> Simulation<D> {
             .cfg
             .effective_limiter()
             .is_some_and(|l| l != LimiterKind::None);
-        let balsara = D > 1 && self.cfg.balsara && self.cfg.scheme != SchemeKind::Gsph;
-        if ia == TauWeights::Kernel && !muscl && !balsara {
+        let balsara = self.uses_balsara();
+        if ia == TauWeights::Kernel && !muscl {
+            // the Balsara switch alone, if used, came with the density pass
             self.moments.clear();
-            self.balsara.iter_mut().for_each(|b| *b = 1.0);
+            if !balsara {
+                self.balsara.iter_mut().for_each(|b| *b = 1.0);
+            }
             return;
         }
         let (x, m, h, rho, p, v, pairs, kernel) = (
@@ -667,17 +695,7 @@ impl<const D: usize> Simulation<D> {
         }
         if balsara {
             for i in 0..self.x.len() {
-                let g = &self.moments[i].grad_v;
-                let curl = match D {
-                    2 => (g[(1, 0)] - g[(0, 1)]).abs(),
-                    _ => Vector::<3>::new(
-                        g[(2, 1)] - g[(1, 2)],
-                        g[(0, 2)] - g[(2, 0)],
-                        g[(1, 0)] - g[(0, 1)],
-                    )
-                    .norm(),
-                };
-                self.balsara[i] = viscosity::balsara(g.trace(), curl, self.c[i], self.h[i]);
+                self.balsara[i] = balsara_of(&self.moments[i].grad_v, self.c[i], self.h[i]);
             }
         } else {
             self.balsara.iter_mut().for_each(|b| *b = 1.0);
@@ -848,6 +866,22 @@ struct DensityOut {
     q: f64,
     /// DISPH grad-h numerator (physics.md §3.2 variant a).
     disph_gamma: f64,
+    /// Balsara switch, where the density pass computes it.
+    balsara: f64,
+}
+
+/// Balsara switch from grad v (row a = grad v_a).
+fn balsara_of<const D: usize>(g: &Matrix<D>, c: f64, h: f64) -> f64 {
+    let curl = match D {
+        2 => (g[(1, 0)] - g[(0, 1)]).abs(),
+        _ => Vector::<3>::new(
+            g[(2, 1)] - g[(1, 2)],
+            g[(0, 2)] - g[(2, 0)],
+            g[(1, 0)] - g[(0, 1)],
+        )
+        .norm(),
+    };
+    viscosity::balsara(g.trace(), curl, c, h)
 }
 
 /// DISPH sums at the h solved from the number density: rho, q = sum U W, and
@@ -878,6 +912,7 @@ fn disph_sums<K: Kernel, const D: usize>(
         rho,
         f: 1.0,
         q,
+        balsara: 1.0,
         // the same Omega floor as Density::gradh for near-empty supports
         disph_gamma: k * dq / (1.0 + k * d.drho_dh).max(OMEGA_MIN),
     }
