@@ -18,7 +18,9 @@ use crate::scheme::disph::Disph;
 use crate::scheme::gsph::{Gsph, GsphPair};
 use crate::scheme::ssph::{Ssph, SsphPair};
 use crate::scheme::{Force, PairInput, Scheme, Viscosity, pairwise_forces, viscosity};
-use crate::smoothing::{Density, HStatus, Near, OMEGA_MIN, PairList, gather_into, solve_h};
+use crate::smoothing::{
+    Density, HStatus, Near, OMEGA_MIN, PairIds, PairList, gather_into, solve_h,
+};
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
@@ -186,6 +188,7 @@ pub struct Simulation<const D: usize> {
     /// Pair records of the pairwise schemes, one per unordered interacting pair.
     ssph_pairs: Vec<SsphPair<D>>,
     gsph_pairs: Vec<GsphPair<D>>,
+    pair_ids: PairIds,
     force: Vec<Force<D>>,
     /// The scheme's per-particle factor of the pair terms (see `forces_with`).
     terms: Vec<f64>,
@@ -265,6 +268,7 @@ impl<const D: usize> Simulation<D> {
             kscale: vec![[0.0; 2]; n],
             ssph_pairs: Vec::new(),
             gsph_pairs: Vec::new(),
+            pair_ids: PairIds::default(),
             force: Vec::with_capacity(n),
             terms: Vec::with_capacity(n),
             dens: Vec::with_capacity(n),
@@ -367,28 +371,60 @@ impl<const D: usize> Simulation<D> {
     fn kdk(&mut self, dt: f64) -> Result<(), FailureReason> {
         let domain = self.domain;
         let half = 0.5 * dt;
-        for i in 0..self.x.len() {
-            let Force { a, dudt, .. } = self.force[i];
-            self.vp[i] = self.v[i] + a * dt;
-            self.up[i] = self.u[i] + dudt * dt;
-            self.v[i] += a * half;
-            self.u[i] += dudt * half;
-            self.x[i] += self.v[i] * dt;
-            domain.wrap(&mut self.x[i]);
-        }
+        // elementwise, so in parallel
+        let (x, v, u, vp, up, force) = (
+            &mut self.x,
+            &mut self.v,
+            &mut self.u,
+            &mut self.vp,
+            &mut self.up,
+            &self.force,
+        );
+        self.pool.install(|| {
+            let all = (x, v, u, vp, up, force);
+            all.into_par_iter().with_min_len(1024).for_each(
+                |(x, v, u, vp, up, f): (&mut Vector<D>, &mut Vector<D>, &mut f64, _, _, _)| {
+                    let Force { a, dudt, .. } = *f;
+                    *vp = *v + a * dt;
+                    *up = *u + dudt * dt;
+                    *v += a * half;
+                    *u += dudt * half;
+                    *x += *v * dt;
+                    domain.wrap(x);
+                },
+            )
+        });
         self.check_state("position", true)?;
         self.evaluate()?;
-        for i in 0..self.x.len() {
-            let Force { a, dudt, .. } = self.force[i];
-            self.v[i] += a * half;
-            self.u[i] += dudt * half;
-        }
+        let (v, u, force) = (&mut self.v, &mut self.u, &self.force);
+        self.pool.install(|| {
+            (v, u, force)
+                .into_par_iter()
+                .with_min_len(1024)
+                .for_each(|(v, u, f)| {
+                    *v += f.a * half;
+                    *u += f.dudt * half;
+                })
+        });
         self.check_state("velocity", false)
     }
 
     fn check_state(&self, what: &'static str, predicted: bool) -> Result<(), FailureReason> {
         let u = if predicted { &self.up } else { &self.u };
-        for (i, &ui) in u.iter().enumerate() {
+        let ok = |i: usize| {
+            let (x, v) = (&self.x[i], &self.v[i]);
+            x.iter().chain(v.iter()).all(|c| c.is_finite()) && u[i].is_finite() && u[i] > 0.0
+        };
+        // the first bad particle, found in parallel, is then reported as in order
+        let Some(first) = self.pool.install(|| {
+            (0..u.len())
+                .into_par_iter()
+                .with_min_len(1024)
+                .position_first(|i| !ok(i))
+        }) else {
+            return Ok(());
+        };
+        for (i, &ui) in u.iter().enumerate().skip(first) {
             if !self.x[i]
                 .iter()
                 .chain(self.v[i].iter())
@@ -633,7 +669,7 @@ impl<const D: usize> Simulation<D> {
                 });
         });
         if self.cfg.scheme != SchemeKind::Disph {
-            self.pairs.number_pairs();
+            self.pairs.count_pairs();
         }
     }
 
@@ -775,7 +811,11 @@ impl<const D: usize> Simulation<D> {
                 }
             };
         }
-        let (ssph_pairs, gsph_pairs) = (&mut self.ssph_pairs, &mut self.gsph_pairs);
+        let (ssph_pairs, gsph_pairs, ids) = (
+            &mut self.ssph_pairs,
+            &mut self.gsph_pairs,
+            &mut self.pair_ids,
+        );
         macro_rules! gsph {
             ($limiter:expr) => {{
                 let scheme = Gsph {
@@ -783,13 +823,13 @@ impl<const D: usize> Simulation<D> {
                     beta,
                     frho2: terms,
                 };
-                with_gradient!(pairwise_forces, scheme, gsph_pairs)
+                with_gradient!(pairwise_forces, scheme, (gsph_pairs, ids))
             }};
         }
         match (self.cfg.scheme, self.cfg.effective_limiter()) {
             (SchemeKind::Ssph, _) => {
                 let scheme = Ssph { visc, pterm: terms };
-                with_gradient!(pairwise_forces, scheme, ssph_pairs)
+                with_gradient!(pairwise_forces, scheme, (ssph_pairs, ids))
             }
             (SchemeKind::Disph, _) => with_gradient!(gather_forces, Disph { visc }),
             (SchemeKind::Gsph, Some(LimiterKind::None)) => gsph!(FirstOrder),
@@ -975,7 +1015,7 @@ mod tests {
             beta: 3.0,
             frho2: &frho2,
         };
-        let mut recs = Vec::new();
+        let (mut recs, mut ids) = (Vec::new(), PairIds::default());
         let mut out = Vec::new();
         with_kernel!(sim.cfg.kernel, |kernel| {
             let scale: Vec<[f64; 2]> = sim
@@ -987,7 +1027,14 @@ mod tests {
                 kernel,
                 scale: &scale,
             };
-            pairwise_forces(&sim.pool, &inp, &scheme, &grad, &mut recs, &mut out)
+            pairwise_forces(
+                &sim.pool,
+                &inp,
+                &scheme,
+                &grad,
+                (&mut recs, &mut ids),
+                &mut out,
+            )
         });
         out
     }

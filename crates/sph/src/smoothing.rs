@@ -56,11 +56,8 @@ pub struct PairList<const D: usize> {
     offsets: Vec<usize>,
     len: Vec<u32>,
     near: Vec<Near<D>>,
-    /// Per slot, the number of its unordered pair (see [`PairList::number_pairs`]).
-    pair_id: Vec<u32>,
     /// First pair number of each particle's entries with j > i (n + 1 values).
     upper_start: Vec<usize>,
-    cursor: Vec<usize>,
 }
 
 impl<const D: usize> PairList<D> {
@@ -104,47 +101,25 @@ impl<const D: usize> PairList<D> {
         self.parts()
     }
 
-    /// Number the unordered pairs: i's entries with j > i (the tail of its ascending list) get
-    /// the consecutive numbers from `upper_start[i]`, and each entry with j < i the number of its
-    /// twin in j's list. Call after the lengths are final.
-    pub fn number_pairs(&mut self) {
+    /// Count the unordered pairs: i's entries with j > i (the tail of its ascending list) will
+    /// get the consecutive numbers from `upper_start[i]` (see [`PairIds`]). Call after the
+    /// lengths are final.
+    pub fn count_pairs(&mut self) {
         let n = self.len();
         self.upper_start.resize(n + 1, 0);
-        self.pair_id.resize(self.near.len(), 0);
-        // One pass in i order: the lower entries of j (i < j, ascending) are met in list order,
-        // so a cursor per particle finds each twin without a search.
-        let cursor = &mut self.cursor;
-        cursor.clear();
-        cursor.extend_from_slice(&self.offsets[..n]);
-        let mut id = 0;
+        let mut total = 0;
         for i in 0..n {
-            self.upper_start[i] = id;
-            let s = self.offsets[i];
-            let of = &self.near[s..s + self.len[i] as usize];
-            for (k, e) in of.iter().enumerate() {
-                let j = e.j as usize;
-                if j > i {
-                    self.pair_id[s + k] = id as u32;
-                    self.pair_id[cursor[j]] = id as u32;
-                    cursor[j] += 1;
-                    id += 1;
-                }
-            }
+            self.upper_start[i] = total;
+            let of = self.of(i);
+            total += of.len() - of.partition_point(|e| (e.j as usize) < i);
         }
-        self.upper_start[n] = id;
-        assert!(id <= u32::MAX as usize, "too many pairs");
+        self.upper_start[n] = total;
+        assert!(total <= u32::MAX as usize, "too many pairs");
     }
 
-    /// Number of unordered pairs (after [`PairList::number_pairs`]).
+    /// Number of unordered pairs (after [`PairList::count_pairs`]).
     pub fn pair_count(&self) -> usize {
         self.upper_start.last().copied().unwrap_or(0)
-    }
-
-    /// Pair numbers of i's entries, aligned with [`PairList::of`].
-    #[inline(always)]
-    pub fn ids_of(&self, i: usize) -> &[u32] {
-        let s = self.offsets[i];
-        &self.pair_id[s..s + self.len[i] as usize]
     }
 
     /// i's entries with j > i and their pair numbers' start.
@@ -165,6 +140,49 @@ impl<const D: usize> PairList<D> {
             rest = tail;
         }
         out
+    }
+}
+
+/// Per slot of a [`PairList`], the number of its unordered pair: i's entries with j > i get
+/// the consecutive numbers from `upper_start[i]`, each entry with j < i the number of its twin
+/// in j's list.
+#[derive(Clone, Debug, Default)]
+pub struct PairIds {
+    id: Vec<u32>,
+    cursor: Vec<usize>,
+}
+
+impl PairIds {
+    /// Number the pairs of `pairs` (after [`PairList::count_pairs`]). One pass in i order: the
+    /// entries with i < j of j's list (ascending) are met in list order, so a cursor per
+    /// particle finds each twin without a search.
+    pub fn number<const D: usize>(&mut self, pairs: &PairList<D>) {
+        let n = pairs.len();
+        self.id.resize(pairs.near.len(), 0);
+        let cursor = &mut self.cursor;
+        cursor.clear();
+        cursor.extend_from_slice(&pairs.offsets[..n]);
+        let mut id = 0u32;
+        for i in 0..n {
+            let s = pairs.offsets[i];
+            for (k, e) in pairs.of(i).iter().enumerate() {
+                let j = e.j as usize;
+                if j > i {
+                    self.id[s + k] = id;
+                    self.id[cursor[j]] = id;
+                    cursor[j] += 1;
+                    id += 1;
+                }
+            }
+        }
+        debug_assert_eq!(id as usize, pairs.pair_count());
+    }
+
+    /// Pair numbers of i's entries, aligned with [`PairList::of`].
+    #[inline(always)]
+    pub fn of<const D: usize>(&self, pairs: &PairList<D>, i: usize) -> &[u32] {
+        let s = pairs.offsets[i];
+        &self.id[s..s + pairs.len[i] as usize]
     }
 }
 

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 use crate::domain::Vector;
 use crate::gradient::{Moments, PairGradient};
-use crate::smoothing::{Near, PairList};
+use crate::smoothing::{Near, PairIds, PairList};
 
 /// Read-only fields of one force evaluation (predicted velocities and energies).
 pub struct PairInput<'a, const D: usize> {
@@ -96,13 +96,14 @@ pub trait Pairwise<const D: usize>: Sync {
 }
 
 /// Every particle's force under a [`Pairwise`] scheme: the pair records (in parallel over
-/// particles, each writing its own numbered range), then the per-particle gathers.
+/// particles, each writing its own numbered range) beside the (sequential) pair numbering,
+/// then the per-particle gathers.
 pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
     pool: &rayon::ThreadPool,
     inp: &PairInput<'_, D>,
     scheme: &S,
     grad: &G,
-    recs: &mut Vec<S::Rec>,
+    (recs, ids): (&mut Vec<S::Rec>, &mut PairIds),
     out: &mut Vec<Force<D>>,
 ) {
     let pairs = inp.pairs;
@@ -116,23 +117,28 @@ pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
         rest = tail;
     }
     pool.install(|| {
-        parts
-            .into_par_iter()
-            .with_min_len(128)
-            .enumerate()
-            .for_each(|(i, dst)| {
-                for (d, e) in dst.iter_mut().zip(pairs.upper_of(i).0) {
-                    *d = scheme.record(inp, grad, i, e);
-                }
-            });
+        rayon::join(
+            || {
+                parts
+                    .into_par_iter()
+                    .with_min_len(128)
+                    .enumerate()
+                    .for_each(|(i, dst)| {
+                        for (d, e) in dst.iter_mut().zip(pairs.upper_of(i).0) {
+                            *d = scheme.record(inp, grad, i, e);
+                        }
+                    })
+            },
+            || ids.number(pairs),
+        )
     });
-    let recs = &*recs;
+    let (recs, ids) = (&*recs, &*ids);
     pool.install(|| {
         (0..n)
             .into_par_iter()
             .with_min_len(128)
             .map(|i| {
-                let entries = pairs.of(i).iter().zip(pairs.ids_of(i));
+                let entries = pairs.of(i).iter().zip(ids.of(pairs, i));
                 let it = entries.map(|(e, &id)| (e, &recs[id as usize], e.j as usize > i));
                 scheme.gather(inp, i, it)
             })
