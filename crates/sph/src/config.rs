@@ -307,6 +307,10 @@ pub enum ConfigError {
     },
     #[error("invalid initial state: {0}")]
     State(String),
+    #[error("cannot start the thread pool: {0}")]
+    ThreadPool(String),
+    #[error("invalid checkpoint: {0}")]
+    Checkpoint(String),
     #[error("{0}")]
     Combination(String),
 }

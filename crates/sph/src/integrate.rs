@@ -2,6 +2,7 @@
 
 use rayon::prelude::*;
 use std::fmt;
+use std::ops::ControlFlow;
 
 use crate::config::{ConfigError, GradientKind, LimiterKind, SchemeKind, SolverConfig};
 use crate::diagnostics::Totals;
@@ -157,6 +158,31 @@ const SEARCH_FACTOR: f64 = 1.2;
 /// Reorder particles by cell this often (steps) for memory locality.
 const REORDER_EVERY: u64 = 16;
 
+/// The part of a simulation's state that the next step reads, in internal (cell) order: the
+/// evolved fields, the accelerations and du/dt of the last force evaluation (for the first
+/// kick), the density and pressure (for snapshots) and the step bookkeeping. Everything else
+/// is rebuilt from these by the next evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimState<const D: usize> {
+    pub t: f64,
+    pub step: u64,
+    pub dt_next: f64,
+    pub reordered_at: Option<u64>,
+    pub counters: Counters,
+    pub x: Vec<Vector<D>>,
+    pub v: Vec<Vector<D>>,
+    pub u: Vec<f64>,
+    pub m: Vec<f64>,
+    pub h: Vec<f64>,
+    pub tag: Vec<u32>,
+    /// Original index of each particle.
+    pub id: Vec<u32>,
+    pub a: Vec<Vector<D>>,
+    pub dudt: Vec<f64>,
+    pub rho: Vec<f64>,
+    pub p: Vec<f64>,
+}
+
 pub struct Simulation<const D: usize> {
     cfg: SolverConfig,
     n_ngb: f64,
@@ -233,7 +259,7 @@ impl<const D: usize> Simulation<D> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(cfg.threads)
             .build()
-            .map_err(|e| ConfigError::State(format!("thread pool: {e}")))?;
+            .map_err(|e| ConfigError::ThreadPool(e.to_string()))?;
         let threads = pool.current_num_threads();
         // first guess of h from the mean number density where none is given
         let mean_h = (n_ngb * domain.volume() / (ball_factor(D) * n as f64)).powf(1.0 / D as f64);
@@ -330,6 +356,21 @@ impl<const D: usize> Simulation<D> {
         target: f64,
         progress: &mut dyn FnMut(&Status),
     ) -> Result<(), Failure> {
+        self.advance_until(target, &mut |s| {
+            progress(s);
+            ControlFlow::Continue(())
+        })
+        .map(|_| ())
+    }
+
+    /// [`Self::advance_to`], pausing after any step where `progress` breaks: returns whether
+    /// `target` was reached. Pausing changes nothing: calling again with the same target takes
+    /// the same steps as an uninterrupted call.
+    pub fn advance_until(
+        &mut self,
+        target: f64,
+        progress: &mut dyn FnMut(&Status) -> ControlFlow<()>,
+    ) -> Result<bool, Failure> {
         let floor = self.cfg.dt_floor * target.abs().max(f64::MIN_POSITIVE);
         while self.t < target {
             let (t0, step0) = (self.t, self.step + 1);
@@ -357,13 +398,99 @@ impl<const D: usize> Simulation<D> {
             } else {
                 self.t += dt;
             }
-            progress(&Status {
+            let flow = progress(&Status {
                 t: self.t,
                 step: self.step,
                 dt,
                 target,
             });
+            if flow.is_break() && self.t < target {
+                return Ok(false);
+            }
         }
+        Ok(true)
+    }
+
+    /// Everything the next step reads (see [`SimState`]).
+    pub fn state(&self) -> SimState<D> {
+        SimState {
+            t: self.t,
+            step: self.step,
+            dt_next: self.dt_next,
+            reordered_at: self.reordered_at,
+            counters: self.counters,
+            x: self.x.clone(),
+            v: self.v.clone(),
+            u: self.u.clone(),
+            m: self.m.clone(),
+            h: self.h.clone(),
+            tag: self.tag.clone(),
+            id: self.id.clone(),
+            a: self.force.iter().map(|f| f.a).collect(),
+            dudt: self.force.iter().map(|f| f.dudt).collect(),
+            rho: self.rho.clone(),
+            p: self.p.clone(),
+        }
+    }
+
+    /// Continue from a state taken by [`Self::state`] of a simulation built from the same
+    /// scene and configuration; the run then goes on bit for bit as if never stopped.
+    pub fn restore(&mut self, s: SimState<D>) -> Result<(), ConfigError> {
+        let n = self.x.len();
+        let lengths = [
+            s.x.len(),
+            s.v.len(),
+            s.u.len(),
+            s.m.len(),
+            s.h.len(),
+            s.tag.len(),
+            s.id.len(),
+            s.a.len(),
+            s.dudt.len(),
+            s.rho.len(),
+            s.p.len(),
+        ];
+        if lengths.iter().any(|&l| l != n) {
+            return Err(ConfigError::Checkpoint(format!(
+                "arrays of lengths {lengths:?}, the scene has {n} particles"
+            )));
+        }
+        let mut seen = vec![false; n];
+        for &k in &s.id {
+            match seen.get_mut(k as usize) {
+                Some(b) if !*b => *b = true,
+                _ => {
+                    return Err(ConfigError::Checkpoint(
+                        "particle ids are not a permutation".into(),
+                    ));
+                }
+            }
+        }
+        if !(s.t.is_finite() && s.t >= 0.0 && s.dt_next.is_finite()) {
+            return Err(ConfigError::Checkpoint(format!(
+                "time {} or timestep {} is not valid",
+                s.t, s.dt_next
+            )));
+        }
+        self.t = s.t;
+        self.step = s.step;
+        self.dt_next = s.dt_next;
+        self.reordered_at = s.reordered_at;
+        self.counters = s.counters;
+        self.force =
+            s.a.iter()
+                .zip(&s.dudt)
+                .map(|(&a, &dudt)| Force {
+                    a,
+                    dudt,
+                    ..Force::at_rest(0.0)
+                })
+                .collect();
+        // the predicted fields are rewritten by the next kick before anything reads them
+        self.vp.clone_from(&s.v);
+        self.up.clone_from(&s.u);
+        (self.x, self.v, self.u, self.m, self.h) = (s.x, s.v, s.u, s.m, s.h);
+        (self.tag, self.id, self.rho, self.p) = (s.tag, s.id, s.rho, s.p);
         Ok(())
     }
 
@@ -1037,6 +1164,73 @@ mod tests {
             )
         });
         out
+    }
+
+    fn random_gas(n: usize, seed: u64) -> Particles<2> {
+        let mut p = Particles::<2>::default();
+        let mut rng = crate::rng::Lcg(seed);
+        let mut rnd = || rng.next_f64();
+        for _ in 0..n {
+            let x = Vector::<2>::new(rnd(), rnd());
+            let v = Vector::<2>::new(rnd() - 0.5, rnd() - 0.5);
+            p.push(x, v, 1.0 / n as f64, 1.0 + rnd(), 0.0, 0);
+        }
+        p
+    }
+
+    #[test]
+    fn paused_and_restored_runs_match_an_uninterrupted_one_bit_for_bit() {
+        let domain = Domain::periodic(Vector::<2>::zeros(), Vector::<2>::repeat(1.0));
+        for (scheme, gradient, limiter) in [
+            (
+                SchemeKind::Gsph,
+                GradientKind::IIa,
+                Some(LimiterKind::VanLeer),
+            ),
+            (SchemeKind::Disph, GradientKind::Std, None),
+            (SchemeKind::Ssph, GradientKind::JIa, None),
+        ] {
+            let cfg = SolverConfig {
+                scheme,
+                gradient,
+                limiter,
+                ..Default::default()
+            };
+            let target = 0.6;
+            let mut whole = Simulation::new(random_gas(300, 11), domain, 1.4, &cfg).unwrap();
+            whole.advance_to(target, &mut |_| {}).unwrap();
+            // pause after step 19 (past a reordering at 16), restore into a fresh simulation
+            let mut first = Simulation::new(random_gas(300, 11), domain, 1.4, &cfg).unwrap();
+            let reached = first
+                .advance_until(target, &mut |s| {
+                    if s.step == 19 {
+                        ControlFlow::Break(())
+                    } else {
+                        ControlFlow::Continue(())
+                    }
+                })
+                .unwrap();
+            assert!(
+                !reached && first.steps() == 19 && whole.steps() > 19,
+                "{}",
+                whole.steps()
+            );
+            let saved = first.state();
+            let mut second = Simulation::new(random_gas(300, 11), domain, 1.4, &cfg).unwrap();
+            second.restore(saved.clone()).unwrap();
+            assert_eq!(second.state(), saved);
+            assert_eq!(second.snapshot(), first.snapshot());
+            second.advance_to(target, &mut |_| {}).unwrap();
+            assert_eq!(second.steps(), whole.steps());
+            assert_eq!(second.snapshot(), whole.snapshot(), "{scheme} {gradient}");
+            assert_eq!(second.counters(), whole.counters());
+            // a state of another scene is refused
+            let mut other = Simulation::new(random_gas(200, 11), domain, 1.4, &cfg).unwrap();
+            assert!(matches!(
+                other.restore(saved),
+                Err(ConfigError::Checkpoint(_))
+            ));
+        }
     }
 
     #[test]

@@ -25,5 +25,5 @@ pub mod smoothing;
 pub use config::{ConfigError, GradientKind, KernelKind, LimiterKind, SchemeKind, SolverConfig};
 pub use diagnostics::Totals;
 pub use domain::{Domain, Vector};
-pub use integrate::{Counters, Failure, FailureReason, Simulation, Status};
+pub use integrate::{Counters, Failure, FailureReason, SimState, Simulation, Status};
 pub use particles::{Particles, Snapshot};
