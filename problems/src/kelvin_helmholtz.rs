@@ -230,18 +230,23 @@ impl Problem<2> for KelvinHelmholtz {
 
     fn series_metrics(&self, series: &Series) -> Metrics {
         let mut m = Metrics::from([("omega_linear".into(), self.omega())]);
-        if let Some((rate, t0, t1, k)) = series.get("mode_amplitude").and_then(|s| growth_fit(s)) {
-            m.insert("growth_rate".into(), rate);
-            m.insert("growth_rate_rel".into(), rate / self.omega());
-            m.insert("growth_fit_t0".into(), t0);
-            m.insert("growth_fit_t1".into(), t1);
-            m.insert("growth_fit_samples".into(), k as f64);
-        }
-        if let Some(s) = series.get("mode_amplitude")
-            && let Some(&(_, last)) = s.last()
-        {
-            m.insert("mode_amplitude_end".into(), last);
-        }
+        // NaN where the series allows no fit: the names are always there (records drop NaN)
+        let (rate, t0, t1, k) = series
+            .get("mode_amplitude")
+            .and_then(|s| growth_fit(s))
+            .map_or((f64::NAN, f64::NAN, f64::NAN, f64::NAN), |(r, a, b, k)| {
+                (r, a, b, k as f64)
+            });
+        m.insert("growth_rate".into(), rate);
+        m.insert("growth_rate_rel".into(), rate / self.omega());
+        m.insert("growth_fit_t0".into(), t0);
+        m.insert("growth_fit_t1".into(), t1);
+        m.insert("growth_fit_samples".into(), k);
+        let last = series
+            .get("mode_amplitude")
+            .and_then(|s| s.last())
+            .map_or(f64::NAN, |p| p.1);
+        m.insert("mode_amplitude_end".into(), last);
         m
     }
 

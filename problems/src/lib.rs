@@ -95,6 +95,11 @@ pub trait Problem<const D: usize>: Sync + Send {
     }
     /// The fluid at point `x` at t = 0.
     fn initial(&self, x: &Vector<D>) -> State<D>;
+    /// About how many particles `scene(n)` makes, found without building it (memory checks
+    /// before allocating): by default n per unit length in each direction.
+    fn particle_count(&self, n: usize) -> f64 {
+        (n as f64).powi(D as i32) * self.domain().volume()
+    }
     /// Particles at resolution `n` sampling [`Problem::initial`].
     fn scene(&self, n: usize) -> Result<Scene<D>, ProblemError>;
     /// Metrics of a snapshot; `start` is the run's t = 0 snapshot.

@@ -17,26 +17,26 @@ pub enum ExactCmd {
         /// Right state RHO,U,P.
         #[arg(long, allow_hyphen_values = true)]
         right: String,
-        #[arg(long, default_value_t = 1.4)]
+        #[arg(long, default_value_t = 1.4, allow_negative_numbers = true, value_parser = crate::args::finite)]
         gamma: f64,
         /// Initial discontinuity position.
-        #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+        #[arg(long, default_value_t = 0.5, allow_negative_numbers = true, value_parser = crate::args::finite)]
         x0: f64,
         /// Time.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = crate::args::finite)]
         t: f64,
         /// Number of evenly spaced points, ends included.
-        #[arg(long, default_value_t = 101)]
+        #[arg(long, default_value_t = 101, allow_negative_numbers = true, value_parser = crate::args::count)]
         n: usize,
-        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = crate::args::finite)]
         xmin: f64,
-        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = crate::args::finite)]
         xmax: f64,
     },
     /// Gresho-Chan vortex (p0 = 5, steady): columns r,vphi,p on [0, 0.5].
     Gresho {
         /// Number of evenly spaced radii, ends included.
-        #[arg(long, default_value_t = 101)]
+        #[arg(long, default_value_t = 101, allow_negative_numbers = true, value_parser = crate::args::count)]
         n: usize,
     },
 }
@@ -51,6 +51,10 @@ fn state(s: &str, side: &str) -> Result<Primitive> {
         v.len() == 3,
         "--{side} '{s}': expected three numbers RHO,U,P, got {}",
         v.len()
+    );
+    ensure!(
+        v.iter().all(|x| x.is_finite()) && v[0] >= 0.0 && v[2] >= 0.0,
+        "--{side} '{s}': RHO, U, P must be finite, with RHO >= 0 and P >= 0"
     );
     Ok(Primitive {
         rho: v[0],
@@ -72,6 +76,7 @@ pub fn exact(cmd: ExactCmd) -> Result<()> {
             xmax,
         } => {
             let (l, r) = (state(&left, "left")?, state(&right, "right")?);
+            ensure!(gamma > 1.0, "--gamma must be above 1, got {gamma}");
             ensure!(
                 t.is_finite() && t >= 0.0,
                 "--t must be a non-negative time, got {t}"

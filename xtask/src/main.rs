@@ -1,6 +1,8 @@
 //! sphbench command line: run problems, verify against exact solutions, print exact profiles.
 
+mod checkpoint;
 mod exact;
+mod interrupt;
 mod matrix;
 mod record;
 mod run;
@@ -27,56 +29,14 @@ struct Cli {
 enum Cmd {
     /// Run one problem with one scheme and write run.json plus snapshots.
     ///
+    /// The run is written into a staging directory beside --out and swapped in whole when it
+    /// ends. SIGINT or SIGTERM stops it after the current step with a checkpoint and a record
+    /// of status "interrupted"; `--resume DIR` continues it bit for bit.
+    ///
     /// Exit status: 0 when the run finished, 1 when it failed numerically (the failure is
-    /// recorded in run.json), 2 for bad input.
+    /// recorded in run.json), 2 for bad input, 128 + signal when interrupted.
     #[command(after_help = problem_help())]
-    Run {
-        /// Problem name (see the list below).
-        problem: String,
-        /// Hydrodynamics scheme: ssph, disph or gsph.
-        #[arg(long, default_value = "ssph")]
-        scheme: String,
-        /// Gradient operator: std, j-ia or i-ia.
-        #[arg(long, default_value = "std")]
-        gradient: String,
-        /// GSPH MUSCL limiter: none (first order), minmod, van-albada, van-leer (default), superbee.
-        #[arg(long)]
-        limiter: Option<String>,
-        /// Keep the grad-h factors f_i, f_j under an IA gradient (the seed slides' SSPH + IA
-        /// equation of motion); off by default, since they spoil i-IA's exact heating.
-        #[arg(long)]
-        ia_gradh: bool,
-        /// GSPH: include grad-h (Omega) factors in the pair terms.
-        #[arg(long)]
-        gsph_gradh: bool,
-        /// IA: condition number of tau above which a particle uses the kernel gradient
-        /// (default 1e3).
-        #[arg(long)]
-        kappa_max: Option<f64>,
-        /// Resolution parameter; its meaning per problem is listed below. Default: the problem's.
-        #[arg(long, allow_negative_numbers = true)]
-        n: Option<i64>,
-        /// Neighbour number of the smoothing-length constraint (default 7 / 32 / 128 in
-        /// 1D / 2D / 3D, the study's).
-        #[arg(long, allow_negative_numbers = true)]
-        neighbours: Option<f64>,
-        /// Smoothing kernel: quintic (default, the study's), cubic, wendland-c2, wendland-c4.
-        #[arg(long, default_value = "quintic")]
-        kernel: String,
-        /// End time (default: the problem's).
-        #[arg(long, allow_negative_numbers = true)]
-        t_end: Option<f64>,
-        /// Write K evenly spaced snapshots (t = k t_end / K, k = 0 .. K-1) plus the end,
-        /// instead of the problem's output times.
-        #[arg(long, value_name = "K")]
-        outputs: Option<usize>,
-        /// Threads (0 = all cores). Results do not depend on it.
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        /// Output directory (created if missing).
-        #[arg(long)]
-        out: PathBuf,
-    },
+    Run(Box<RunArgs>),
     /// Run the verification set, check error bounds from reference/verify.json, exit 1 on regression.
     Verify {
         /// The small CI set.
@@ -85,9 +45,12 @@ enum Cmd {
         /// Keep run directories here (default: a temporary directory that is removed).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Bounds file.
-        #[arg(long, default_value = "reference/verify.json")]
-        bounds: PathBuf,
+        /// Bounds file (default: reference/verify.json of the workspace).
+        #[arg(long)]
+        bounds: Option<PathBuf>,
+        /// Only validate the bounds file (problems, combinations, metrics, bounds); run nothing.
+        #[arg(long)]
+        check: bool,
     },
     /// Run the scheme x gradient x limiter matrix over problems (resumable; finished runs are skipped)
     Matrix(matrix::MatrixArgs),
@@ -96,6 +59,103 @@ enum Cmd {
         #[command(subcommand)]
         which: exact::ExactCmd,
     },
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Problem name (see the list below).
+    #[arg(required_unless_present = "resume")]
+    problem: Option<String>,
+    /// Hydrodynamics scheme: ssph, disph or gsph.
+    #[arg(long, default_value = "ssph")]
+    scheme: String,
+    /// Gradient operator: std, j-ia or i-ia.
+    #[arg(long, default_value = "std")]
+    gradient: String,
+    /// GSPH MUSCL limiter: none (first order), minmod, van-albada, van-leer (default), superbee.
+    #[arg(long)]
+    limiter: Option<String>,
+    /// Keep the grad-h factors f_i, f_j under an IA gradient (the seed slides' SSPH + IA
+    /// equation of motion); off by default, since they spoil i-IA's exact heating.
+    #[arg(long)]
+    ia_gradh: bool,
+    /// GSPH: include grad-h (Omega) factors in the pair terms.
+    #[arg(long)]
+    gsph_gradh: bool,
+    /// IA gradients only: condition number of tau above which a particle uses the kernel
+    /// gradient (default 1e3).
+    #[arg(long, allow_negative_numbers = true, value_parser = args::finite)]
+    kappa_max: Option<f64>,
+    /// Resolution parameter; its meaning per problem is listed below. Default: the problem's.
+    #[arg(long, allow_negative_numbers = true)]
+    n: Option<i64>,
+    /// Neighbour number of the smoothing-length constraint (default 7 / 32 / 128 in
+    /// 1D / 2D / 3D, the study's).
+    #[arg(long, allow_negative_numbers = true, value_parser = args::positive)]
+    neighbours: Option<f64>,
+    /// Smoothing kernel: quintic (default, the study's), cubic, wendland-c2, wendland-c4.
+    #[arg(long, default_value = "quintic")]
+    kernel: String,
+    /// End time (default: the problem's).
+    #[arg(long, allow_negative_numbers = true, value_parser = args::positive)]
+    t_end: Option<f64>,
+    /// Write K evenly spaced snapshots (t = k t_end / K, k = 0 .. K-1) plus the end,
+    /// instead of the problem's output times.
+    #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = args::positive_int)]
+    outputs: Option<usize>,
+    /// Threads (0 = all cores). Results do not depend on it.
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true, value_parser = args::count)]
+    threads: usize,
+    /// Output directory (created if missing; refused if it holds files, unless --force).
+    #[arg(long, required_unless_present = "resume")]
+    out: Option<PathBuf>,
+    /// Replace the run in --out, once the new one has finished (until then it stays).
+    #[arg(long)]
+    force: bool,
+    /// Also write a checkpoint every MINUTES of wall time (one is always written when a
+    /// signal stops the run).
+    #[arg(long, value_name = "MINUTES", allow_negative_numbers = true, value_parser = args::positive)]
+    checkpoint_every: Option<f64>,
+    /// Continue the interrupted run in DIR from its checkpoint (the run's options come from
+    /// the checkpoint; only --threads and --checkpoint-every may be given).
+    #[arg(long, value_name = "DIR", conflicts_with_all = [
+        "problem", "scheme", "gradient", "limiter", "ia_gradh", "gsph_gradh", "kappa_max", "n",
+        "neighbours", "kernel", "t_end", "outputs", "out", "force",
+    ])]
+    resume: Option<PathBuf>,
+    /// Test hook: act as if SIGINT arrived during step K.
+    #[arg(long, hide = true, value_name = "K")]
+    interrupt_at_step: Option<u64>,
+}
+
+/// Value parsers that name the flag and the value (clap adds the flag to the message).
+pub(crate) mod args {
+    pub fn finite(s: &str) -> Result<f64, String> {
+        match s.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(format!("must be a finite number, got '{s}'")),
+        }
+    }
+
+    pub fn positive(s: &str) -> Result<f64, String> {
+        match finite(s) {
+            Ok(v) if v > 0.0 => Ok(v),
+            _ => Err(format!("must be a positive number, got '{s}'")),
+        }
+    }
+
+    pub fn count(s: &str) -> Result<usize, String> {
+        s.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("must be a whole number >= 0, got '{s}'"))
+    }
+
+    pub fn positive_int(s: &str) -> Result<usize, String> {
+        match count(s) {
+            Ok(v) if v > 0 => Ok(v),
+            _ => Err(format!("must be a whole number >= 1, got '{s}'")),
+        }
+    }
 }
 
 fn problem_help() -> String {
@@ -123,67 +183,109 @@ fn resolution(n: Option<i64>, problem: &str) -> anyhow::Result<usize> {
     }
 }
 
+/// Warn when more threads are asked for than the machine has.
+fn warn_threads(threads: usize) {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if threads > cores {
+        eprintln!(
+            "warning: --threads {threads} is more than this machine's {cores} cores; the \
+             per-core figures divide by {cores}"
+        );
+    }
+}
+
+fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
+    warn_threads(a.threads);
+    let rec = if let Some(dir) = &a.resume {
+        let rec = run::resume(dir, a.threads, true, a.checkpoint_every)?;
+        println!("resumed {}", dir.display());
+        (rec, dir.clone())
+    } else {
+        let (Some(problem), Some(out)) = (a.problem, a.out) else {
+            anyhow::bail!("a problem and --out are needed (or --resume DIR)");
+        };
+        let gradient = a.gradient.parse::<GradientKind>()?;
+        if a.kappa_max.is_some() && gradient == GradientKind::Std {
+            anyhow::bail!("--kappa-max only applies to the j-ia and i-ia gradients");
+        }
+        let opts = run::RunOptions {
+            ia_gradh: a.ia_gradh,
+            gsph_gradh: a.gsph_gradh,
+            kappa_max: a.kappa_max,
+            neighbours: a.neighbours,
+            kernel: a.kernel.parse::<KernelKind>()?,
+            t_end: a.t_end,
+            outputs: a.outputs,
+            threads: a.threads,
+            progress: true,
+            checkpoint_every: a.checkpoint_every,
+            force: a.force,
+            interrupt_at_step: a.interrupt_at_step,
+            ..run::RunOptions::new(
+                &problem,
+                a.scheme.parse::<SchemeKind>()?,
+                gradient,
+                a.limiter.map(|l| l.parse::<LimiterKind>()).transpose()?,
+                resolution(a.n, &problem)?,
+            )
+        };
+        (run::execute(&opts, Some(&out))?, out)
+    };
+    let (rec, out) = rec;
+    let label = format!(
+        "{} {} {} n={}",
+        rec.spec.problem, rec.spec.scheme, rec.spec.gradient, rec.spec.n
+    );
+    println!(
+        "{label}: {} after {} steps, t = {}, {:.3} s, {:.3e} particle-updates/s/core",
+        rec.status,
+        rec.steps,
+        rec.t_reached,
+        rec.wall_seconds,
+        rec.particle_updates_per_second_per_core
+    );
+    for (k, v) in &rec.metrics {
+        println!("  {k} = {v:.6e}");
+    }
+    println!("  wrote {}", out.join("run.json").display());
+    if let Some(f) = &rec.failure {
+        eprintln!(
+            "{label}: numerical failure at step {} (t = {}): {}",
+            f.step, f.t, f.reason
+        );
+        return Ok(ExitCode::from(1));
+    }
+    if let Some(sig) = interrupt::requested() {
+        eprintln!(
+            "{label}: interrupted at step {} (t = {}); continue with: cargo xtask run --resume {}",
+            rec.steps,
+            rec.t_reached,
+            out.display()
+        );
+        return Ok(ExitCode::from(interrupt::exit_status(sig)));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = interrupt::install() {
+        eprintln!("error: cannot install the signal handlers: {e}");
+        return ExitCode::from(2);
+    }
     let result = match cli.cmd {
-        Cmd::Run {
-            problem,
-            scheme,
-            gradient,
-            limiter,
-            ia_gradh,
-            gsph_gradh,
-            kappa_max,
-            neighbours,
-            kernel,
-            n,
-            t_end,
-            outputs,
-            threads,
+        Cmd::Run(args) => run(*args),
+        Cmd::Verify {
+            quick,
             out,
-        } => (|| {
-            let opts = run::RunOptions {
-                ia_gradh,
-                gsph_gradh,
-                kappa_max,
-                neighbours,
-                kernel: kernel.parse::<KernelKind>()?,
-                t_end,
-                outputs,
-                threads,
-                progress: true,
-                ..run::RunOptions::new(
-                    &problem,
-                    scheme.parse::<SchemeKind>()?,
-                    gradient.parse::<GradientKind>()?,
-                    limiter.map(|l| l.parse::<LimiterKind>()).transpose()?,
-                    resolution(n, &problem)?,
-                )
-            };
-            let rec = run::execute(&opts, Some(&out))?;
-            println!(
-                "{} {} {} n={}: {} after {} steps, t = {}, {:.3} s, {:.3e} particle-updates/s/core",
-                rec.spec.problem,
-                rec.spec.scheme,
-                rec.spec.gradient,
-                rec.spec.n,
-                rec.status,
-                rec.steps,
-                rec.t_reached,
-                rec.wall_seconds,
-                rec.particle_updates_per_second_per_core
-            );
-            for (k, v) in &rec.metrics {
-                println!("  {k} = {v:.6e}");
-            }
-            if let Some(f) = &rec.failure {
-                println!("  failed at step {} (t = {}): {}", f.step, f.t, f.reason);
-                return Ok(ExitCode::from(1));
-            }
-            println!("  wrote {}", out.join("run.json").display());
-            Ok(ExitCode::SUCCESS)
-        })(),
-        Cmd::Verify { quick, out, bounds } => verify::verify(quick, out.as_deref(), &bounds),
+            bounds,
+            check,
+        } => verify::verify(
+            quick,
+            check,
+            out.as_deref(),
+            &bounds.unwrap_or_else(|| record::workspace_root().join("reference/verify.json")),
+        ),
         Cmd::Matrix(args) => matrix::matrix(args),
         Cmd::Exact { which } => exact::exact(which).map(|()| ExitCode::SUCCESS),
     };

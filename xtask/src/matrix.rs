@@ -25,8 +25,12 @@ use std::time::Instant;
 
 use sph::{GradientKind, LimiterKind, SchemeKind};
 
-use crate::record::{RunRecord, RunSpec, read_record, write_atomic, write_json};
-use crate::run::{RunOptions, execute};
+use crate::checkpoint::Checkpoint;
+use crate::interrupt;
+use crate::record::{
+    RunRecord, RunSpec, code_version, read_record, workspace_root, write_atomic, write_json,
+};
+use crate::run::{self, CHECKPOINT, RunOptions, execute};
 
 /// Resolution preset; each problem names its own `n` for each (`Problem::resolutions`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -113,7 +117,7 @@ pub struct MatrixArgs {
     #[arg(long, value_delimiter = ',', default_value = "sod,123")]
     pub problems: Vec<String>,
     /// Resolution for every problem, instead of the preset's.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::args::positive_int)]
     pub n: Option<usize>,
     /// Only these schemes (comma-separated: ssph, disph, gsph).
     #[arg(long, value_delimiter = ',')]
@@ -133,17 +137,20 @@ pub struct MatrixArgs {
     pub shard: Option<Shard>,
     /// Cases run in parallel; with more than one, each run uses --threads (default 1) and no
     /// progress bar is drawn.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = crate::args::positive_int)]
     pub jobs: usize,
     /// Threads per run (0 = all cores). Default: 0 with --jobs 1, else 1.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::args::count)]
     pub threads: Option<usize>,
     /// Output directory (default: runs/matrix-<preset>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Re-run finished cases too.
+    /// Re-run finished cases too (each keeps its previous record until the new run ends).
     #[arg(long)]
     pub force: bool,
+    /// Test hook: every case acts as if SIGINT arrived during step K.
+    #[arg(long, hide = true, value_name = "K")]
+    pub interrupt_at_step: Option<u64>,
 }
 
 /// The second-order limiters of the matrix, in order of decreasing dissipation.
@@ -201,13 +208,23 @@ impl Case {
         id + &format!("-n{}", self.n)
     }
 
-    /// Whether a stored record describes this case.
-    fn matches(&self, spec: &RunSpec) -> bool {
-        spec.problem == self.problem
-            && spec.scheme == self.scheme.name()
-            && spec.gradient == self.gradient.name()
-            && spec.limiter.as_deref() == self.limiter.map(|l| l.name())
-            && spec.n == self.n
+    /// The case a record describes (None for a spec this code cannot parse).
+    fn from_spec(spec: &RunSpec) -> Option<Self> {
+        Some(Self {
+            problem: spec.problem.clone(),
+            scheme: spec.scheme.parse().ok()?,
+            gradient: spec.gradient.parse().ok()?,
+            limiter: spec.limiter.as_deref().map(str::parse).transpose().ok()?,
+            n: spec.n,
+        })
+    }
+
+    /// Whether a stored record is this case's finished run: the same full spec (every option
+    /// that changes the result) under the same code version.
+    fn is_current(&self, rec: &RunRecord) -> bool {
+        rec.status != "interrupted"
+            && rec.git_commit == code_version()
+            && self.options(0, false).spec().is_ok_and(|s| s == rec.spec)
     }
 
     fn options(&self, threads: usize, progress: bool) -> RunOptions {
@@ -239,6 +256,9 @@ pub enum Outcome {
 pub struct Row {
     pub case: Case,
     pub outcome: Outcome,
+    /// The record is this case's run under the current code version and spec (a stale
+    /// record from an earlier version or other options is listed, but marked).
+    pub current: bool,
 }
 
 impl Row {
@@ -262,21 +282,51 @@ const ERROR_TXT: &str = "error.txt";
 
 /// A finished record of this case, if `dir` holds one.
 fn finished(dir: &Path, case: &Case) -> Option<RunRecord> {
-    let path = dir.join(RUN_JSON);
-    if !path.is_file() {
-        return None;
-    }
-    read_record(&path).ok().filter(|r| case.matches(&r.spec))
+    read_record(&dir.join(RUN_JSON))
+        .ok()
+        .filter(|r| case.is_current(r))
 }
 
-/// The outcome stored in `dir`, if any (a valid run.json wins over error.txt).
-fn load(dir: &Path, case: &Case) -> Option<Outcome> {
-    if let Some(r) = finished(dir, case) {
-        return Some(Outcome::Done(Box::new(r)));
+/// Every case recorded in `out` (a run.json, or an error.txt of a case in `selection`):
+/// the selection's cases first in its order, then the others by directory name.
+fn rows_on_disk(out: &Path, selection: &[Case]) -> Result<Vec<Row>> {
+    let mut names: Vec<String> = fs::read_dir(out)
+        .with_context(|| format!("cannot read {}", out.display()))?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .filter_map(|e| e.file_name().to_str().map(String::from))
+        .filter(|n| !n.starts_with('.'))
+        .collect();
+    names.sort();
+    let rank = |name: &str| {
+        selection
+            .iter()
+            .position(|c| c.id() == name)
+            .unwrap_or(usize::MAX)
+    };
+    names.sort_by_key(|n| rank(n));
+    let mut rows = Vec::new();
+    for name in names {
+        let dir = out.join(&name);
+        let chosen = selection.iter().find(|c| c.id() == name);
+        if let Ok(rec) = read_record(&dir.join(RUN_JSON))
+            && let Some(case) = Case::from_spec(&rec.spec)
+        {
+            let current = chosen.unwrap_or(&case).is_current(&rec);
+            rows.push(Row {
+                case,
+                outcome: Outcome::Done(Box::new(rec)),
+                current,
+            });
+        } else if let (Some(case), Ok(msg)) = (chosen, fs::read_to_string(dir.join(ERROR_TXT))) {
+            rows.push(Row {
+                case: case.clone(),
+                outcome: Outcome::Error(msg.trim().to_string()),
+                current: true,
+            });
+        }
     }
-    fs::read_to_string(dir.join(ERROR_TXT))
-        .ok()
-        .map(|s| Outcome::Error(s.trim().to_string()))
+    Ok(rows)
 }
 
 /// The cases selected by the arguments, ignoring `--shard`.
@@ -347,56 +397,137 @@ fn select(args: &MatrixArgs) -> Result<Vec<Case>> {
     Ok(cases)
 }
 
-/// Run one case into `dir`, never panicking out; returns the progress text.
-fn run_case(case: &Case, dir: &Path, threads: usize, progress: bool) -> Result<String> {
-    let error_path = dir.join(ERROR_TXT);
-    if error_path.exists() {
-        fs::remove_file(&error_path)
-            .with_context(|| format!("cannot remove {}", error_path.display()))?;
+/// A lock on one case, so that two matrix processes on one directory never run it at once.
+/// The file holds the owner's pid and host; a lock whose process is gone (same host) is stale
+/// and taken over.
+struct CaseLock(PathBuf);
+
+fn host() -> String {
+    fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "unknown".into())
+}
+
+impl CaseLock {
+    /// Ok(None) when another live process holds it.
+    fn take(out: &Path, id: &str) -> Result<std::result::Result<Self, String>> {
+        let path = out.join(format!(".{id}.lock"));
+        let me = format!("{} {}\n", std::process::id(), host());
+        for _ in 0..2 {
+            match fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    use std::io::Write;
+                    f.write_all(me.as_bytes())
+                        .with_context(|| format!("cannot write {}", path.display()))?;
+                    return Ok(Ok(Self(path)));
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let holder = fs::read_to_string(&path).unwrap_or_default();
+                    let mut it = holder.split_whitespace();
+                    let (pid, h) = (it.next().unwrap_or(""), it.next().unwrap_or(""));
+                    let alive = h != host() || Path::new("/proc").join(pid).exists();
+                    if alive && !pid.is_empty() {
+                        return Ok(Err(format!("running in process {pid} on {h}")));
+                    }
+                    let _ = fs::remove_file(&path); // stale
+                }
+                Err(e) => {
+                    return Err(anyhow::Error::from(e)
+                        .context(format!("cannot create the lock {}", path.display())));
+                }
+            }
+        }
+        Ok(Err(format!("cannot take the lock {}", path.display())))
     }
-    let opts = case.options(threads, progress);
+}
+
+impl Drop for CaseLock {
+    fn drop(&mut self) {
+        let _ = fs::remove_file(&self.0);
+    }
+}
+
+/// The checkpoint of an interrupted run of this case in `dir`, if one is there.
+fn resumable(dir: &Path, case: &Case) -> bool {
+    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned());
+    let staging = dir.with_file_name(format!(".{}.partial", name.unwrap_or_default()));
+    [staging.join(CHECKPOINT), dir.join(CHECKPOINT)]
+        .iter()
+        .filter(|p| p.is_file())
+        .any(|p| {
+            Checkpoint::read(p).is_ok_and(|c| {
+                case.options(0, false)
+                    .spec()
+                    .is_ok_and(|s| s == c.header.spec)
+            })
+        })
+}
+
+/// Run one case into `dir` (continuing its checkpoint where there is one), never panicking
+/// out; returns the progress text, or the error that kept it from running.
+fn run_case(
+    case: &Case,
+    dir: &Path,
+    threads: usize,
+    progress: bool,
+    interrupt_at_step: Option<u64>,
+) -> Result<String, String> {
     let clock = Instant::now();
-    let result =
-        catch_unwind(AssertUnwindSafe(|| execute(&opts, Some(dir)))).unwrap_or_else(|payload| {
-            let msg = payload
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| payload.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic payload".into());
-            Err(anyhow::anyhow!("panic: {msg}"))
-        });
+    let resume = resumable(dir, case);
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        if resume {
+            run::resume(dir, threads, progress, None)
+        } else {
+            let opts = RunOptions {
+                force: true,
+                interrupt_at_step,
+                ..case.options(threads, progress)
+            };
+            execute(&opts, Some(dir))
+        }
+    }))
+    .unwrap_or_else(|payload| {
+        let msg = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic payload".into());
+        Err(anyhow::anyhow!("panic: {msg}"))
+    });
     let seconds = clock.elapsed().as_secs_f64();
-    Ok(match result {
-        Ok(rec) => match &rec.failure {
-            None => format!("{} {seconds:.2} s", rec.status),
+    let from = if resume { " (resumed)" } else { "" };
+    match result {
+        Ok(rec) => Ok(match &rec.failure {
+            None => format!("{}{from} {seconds:.2} s", rec.status),
             Some(f) => format!(
-                "{} at t = {:.4} (step {}): {} {seconds:.2} s",
+                "{}{from} at t = {:.4} (step {}): {} {seconds:.2} s",
                 rec.status, f.t, f.step, f.reason
             ),
-        },
-        Err(e) => {
-            let msg = format!("{e:#}");
-            // The directory now records the error only, so the case is retried next time.
-            let stale = dir.join(RUN_JSON);
-            if stale.exists() {
-                fs::remove_file(&stale)
-                    .with_context(|| format!("cannot remove {}", stale.display()))?;
-            }
-            write_atomic(&error_path, format!("{msg}\n").as_bytes())?;
-            format!("error: {msg}")
-        }
-    })
+        }),
+        Err(e) => Err(format!("{e:#}")),
+    }
+}
+
+/// Record a case's error in its directory where that is possible and it holds no run
+/// (a previous good record stays); false when it could not be written.
+fn record_error(dir: &Path, msg: &str) -> bool {
+    if dir.join(RUN_JSON).is_file() {
+        return true;
+    }
+    fs::create_dir_all(dir).is_ok()
+        && write_atomic(&dir.join(ERROR_TXT), format!("{msg}\n").as_bytes()).is_ok()
 }
 
 pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
-    if args.jobs == 0 {
-        bail!("--jobs must be at least 1");
-    }
     let all = select(&args)?;
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("runs/matrix-{}", args.preset)));
+        .unwrap_or_else(|| workspace_root().join(format!("reports/runs/matrix-{}", args.preset)));
     fs::create_dir_all(&out)
         .with_context(|| format!("cannot create output directory {}", out.display()))?;
     let mine: Vec<&Case> = all
@@ -433,19 +564,43 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
         }
     }
     let next = AtomicUsize::new(0);
-    let io_errors: Mutex<Vec<anyhow::Error>> = Mutex::new(Vec::new());
+    // this invocation's errors (also where they could not be written to disk) and cases
+    // another process holds
+    let errors: Mutex<Vec<(Case, String)>> = Mutex::new(Vec::new());
+    let busy = AtomicUsize::new(0);
     let worker = || {
-        loop {
+        while interrupt::requested().is_none() {
             let k = next.fetch_add(1, Ordering::Relaxed);
             let Some(&case) = todo.get(k) else { break };
             let id = case.id();
-            match run_case(case, &out.join(&id), threads, progress) {
-                Ok(text) => report(&id, &text),
+            let dir = out.join(&id);
+            let lock = match CaseLock::take(&out, &id) {
+                Ok(Ok(lock)) => lock,
+                Ok(Err(holder)) => {
+                    report(&id, &format!("skipped ({holder})"));
+                    busy.fetch_add(1, Ordering::Relaxed);
+                    continue;
+                }
                 Err(e) => {
-                    report(&id, &format!("cannot record the outcome: {e:#}"));
-                    io_errors.lock().unwrap().push(e);
+                    let msg = format!("{e:#}");
+                    report(&id, &format!("error: {msg}"));
+                    errors.lock().unwrap().push((case.clone(), msg));
+                    continue;
+                }
+            };
+            match run_case(case, &dir, threads, progress, args.interrupt_at_step) {
+                Ok(text) => report(&id, &text),
+                Err(msg) => {
+                    let kept = if record_error(&dir, &msg) {
+                        ""
+                    } else {
+                        " (could not be written to the case directory)"
+                    };
+                    report(&id, &format!("error: {msg}{kept}"));
+                    errors.lock().unwrap().push((case.clone(), msg));
                 }
             }
+            drop(lock);
         }
     };
     let jobs = args.jobs.min(todo.len()).max(1);
@@ -458,20 +613,22 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
             }
         });
     }
-    if let Some(e) = io_errors.into_inner().unwrap().into_iter().next() {
-        return Err(e.context("the matrix could not record a case"));
-    }
+    let errors = errors.into_inner().unwrap();
 
-    // Results over the whole selection (every shard), from disk.
-    let rows: Vec<Row> = all
-        .iter()
-        .filter_map(|c| {
-            load(&out.join(c.id()), c).map(|outcome| Row {
-                case: c.clone(),
-                outcome,
-            })
-        })
-        .collect();
+    // Results over every case recorded in the directory (all shards, earlier selections),
+    // with this invocation's errors in place of what is on disk for those cases.
+    let mut rows = rows_on_disk(&out, &all)?;
+    for (case, msg) in &errors {
+        let row = Row {
+            case: case.clone(),
+            outcome: Outcome::Error(msg.clone()),
+            current: true,
+        };
+        match rows.iter_mut().find(|r| r.case == *case) {
+            Some(r) => *r = row,
+            None => rows.push(row),
+        }
+    }
     write_atomic(&out.join("results.csv"), &results_csv(&rows)?)?;
     write_json(&out.join("results.json"), &results_json(&rows)?)?;
 
@@ -487,34 +644,47 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
         .filter(|r| todo.iter().any(|c| **c == r.case))
         .collect();
     let count = |s: &str| ran.iter().filter(|r| r.status() == s).count();
-    let errors = count("error");
     println!(
-        "{} ok, {} failed, {} errors, {} skipped",
+        "{} ok, {} failed, {} interrupted, {} errors, {} skipped (done), {} running elsewhere",
         count("ok"),
         count("failed"),
-        errors,
-        skipped
+        count("interrupted"),
+        errors.len(),
+        skipped,
+        busy.load(Ordering::Relaxed),
     );
     println!(
         "wrote {} and {}",
         out.join("results.csv").display(),
         out.join("results.json").display()
     );
-    Ok(if errors > 0 {
-        ExitCode::from(1)
-    } else {
-        ExitCode::SUCCESS
-    })
+    if let Some(sig) = interrupt::requested() {
+        eprintln!(
+            "matrix interrupted: cases in flight were checkpointed; the same command continues"
+        );
+        return Ok(ExitCode::from(interrupt::exit_status(sig)));
+    }
+    if !errors.is_empty() {
+        eprintln!("matrix: {} case(s) could not run:", errors.len());
+        for (case, msg) in &errors {
+            eprintln!("  {}: {msg}", case.id());
+        }
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The fixed leading columns of results.csv; metric columns follow, sorted by name.
-pub const FIXED_COLUMNS: [&str; 14] = [
+pub const FIXED_COLUMNS: [&str; 17] = [
     "id",
     "problem",
     "scheme",
     "gradient",
     "limiter",
     "n",
+    "t_end",
+    "current",
+    "git_commit",
     "particles",
     "status",
     "failure_t",
@@ -554,6 +724,9 @@ pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
                 Outcome::Done(rec) => {
                     let f = rec.failure.as_ref();
                     row.extend([
+                        rec.spec.t_end.to_string(),
+                        if r.current { "yes" } else { "no" }.to_string(),
+                        rec.git_commit.clone(),
                         rec.particles.to_string(),
                         rec.status.clone(),
                         f.map(|f| f.t.to_string()).unwrap_or_default(),
@@ -565,7 +738,9 @@ pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
                     ]);
                 }
                 Outcome::Error(msg) => {
-                    row.extend(["", "error", "", "", msg, "", "", ""].map(String::from));
+                    row.extend(
+                        ["", "yes", "", "", "error", "", "", msg, "", "", ""].map(String::from),
+                    );
                 }
             }
             row.extend(
@@ -702,21 +877,7 @@ mod tests {
             ..Default::default()
         };
         RunRecord {
-            spec: RunSpec {
-                problem: c.problem.clone(),
-                scheme: c.scheme.to_string(),
-                gradient: c.gradient.to_string(),
-                limiter: c.limiter.map(|l| l.to_string()),
-                kernel: "quintic".into(),
-                neighbours: 7.0,
-                n: c.n,
-                t_end: 0.2,
-                outputs: None,
-                dimension: 1,
-                ia_gradh: false,
-                gsph_gradh: false,
-                kappa_max: 1e3,
-            },
+            spec: c.options(0, false).spec().unwrap(),
             status: if failure.is_some() { "failed" } else { "ok" }.into(),
             failure,
             metrics: metrics
@@ -729,6 +890,7 @@ mod tests {
             t_reached: 0.2,
             wall_seconds: 1.5,
             threads: 1,
+            cores_used: 1,
             particle_updates_per_second_per_core: 3.0e6,
             pair_interactions_per_second: 1.0e8,
             counters: Default::default(),
@@ -736,9 +898,10 @@ mod tests {
             totals_start: totals,
             totals_end: Some(totals),
             crate_version: "0.1.0".into(),
-            git_commit: "unknown".into(),
+            git_commit: code_version(),
             snapshots: vec![],
             exact: vec![],
+            checkpoint: None,
         }
     }
 
@@ -877,6 +1040,7 @@ mod tests {
                     None,
                 ))),
                 case: a,
+                current: true,
             },
             Row {
                 outcome: Outcome::Done(Box::new(record(
@@ -890,10 +1054,12 @@ mod tests {
                     }),
                 ))),
                 case: b,
+                current: true,
             },
             Row {
                 case: e,
                 outcome: Outcome::Error("disph is not implemented yet".into()),
+                current: true,
             },
         ];
         let (header, cells) = results_table(&rows);
@@ -959,10 +1125,10 @@ mod tests {
             400,
         );
         let dir = root.join(c.id());
-        assert!(load(&dir, &c).is_none());
-        write_json(&dir.join(RUN_JSON), &record(&c, &[("l1_rho", 1.0)], None)).unwrap();
+        assert!(finished(&dir, &c).is_none());
+        let good = record(&c, &[("l1_rho", 1.0)], None);
+        write_json(&dir.join(RUN_JSON), &good).unwrap();
         assert!(finished(&dir, &c).is_some());
-        assert!(matches!(load(&dir, &c), Some(Outcome::Done(_))));
         // Same directory, other spec: not finished.
         let mut other = c.clone();
         other.n = 800;
@@ -970,11 +1136,50 @@ mod tests {
         other = c.clone();
         other.limiter = Some(LimiterKind::Minmod);
         assert!(finished(&dir, &other).is_none());
+        // Every option that changes the result counts, and so does the code version.
+        let variants: [fn(&mut RunRecord); 6] = [
+            |r| r.spec.t_end = 0.01,
+            |r| r.spec.kappa_max = 10.0,
+            |r| r.spec.gsph_gradh = true,
+            |r| r.spec.neighbours = 9.0,
+            |r| r.git_commit = "0123abc".into(),
+            |r| r.status = "interrupted".into(),
+        ];
+        for change in variants {
+            let mut r = good.clone();
+            change(&mut r);
+            write_json(&dir.join(RUN_JSON), &r).unwrap();
+            assert!(finished(&dir, &c).is_none(), "{:?}", r.spec);
+            // still listed in the results, marked as not current
+            let rows = rows_on_disk(&root, std::slice::from_ref(&c)).unwrap();
+            assert_eq!(rows.len(), 1);
+            assert!(!rows[0].current);
+        }
         // A corrupt record is not finished; an error.txt is an error.
         write_atomic(&dir.join(RUN_JSON), b"{ not json").unwrap();
         assert!(finished(&dir, &c).is_none());
         write_atomic(&dir.join(ERROR_TXT), b"boom\n").unwrap();
-        assert_eq!(load(&dir, &c), Some(Outcome::Error("boom".into())));
+        let rows = rows_on_disk(&root, std::slice::from_ref(&c)).unwrap();
+        assert_eq!(rows[0].outcome, Outcome::Error("boom".into()));
+        let _ = fs::remove_dir_all(&root);
+    }
+
+    #[test]
+    fn case_locks_exclude_a_second_holder_and_expire_with_their_process() {
+        let root = std::env::temp_dir().join(format!("sphbench-lock-test-{}", std::process::id()));
+        fs::create_dir_all(&root).unwrap();
+        let a = CaseLock::take(&root, "x").unwrap().unwrap();
+        assert!(CaseLock::take(&root, "x").unwrap().is_err());
+        drop(a);
+        let b = CaseLock::take(&root, "x").unwrap().unwrap();
+        drop(b);
+        // a lock left by a process that is gone is taken over
+        write_atomic(
+            &root.join(".x.lock"),
+            format!("999999999 {}\n", host()).as_bytes(),
+        )
+        .unwrap();
+        assert!(CaseLock::take(&root, "x").unwrap().is_ok());
         let _ = fs::remove_dir_all(&root);
     }
 

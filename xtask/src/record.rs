@@ -48,7 +48,8 @@ pub struct FailureRecord {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct RunRecord {
     pub spec: RunSpec,
-    /// "ok" or "failed".
+    /// "ok", "failed" (a numerical failure, see `failure`) or "interrupted" (stopped by a
+    /// signal at `t_reached` after `steps` steps; `checkpoint` continues it).
     pub status: String,
     pub failure: Option<FailureRecord>,
     /// Metrics of the final snapshot; empty for a failed run.
@@ -61,6 +62,10 @@ pub struct RunRecord {
     pub t_reached: f64,
     pub wall_seconds: f64,
     pub threads: usize,
+    /// Cores the run had: its threads, at most the machine's cores (the per-core figure
+    /// divides by this).
+    #[serde(default)]
+    pub cores_used: usize,
     pub particle_updates_per_second_per_core: f64,
     /// Ordered pair interactions (i, j) of the force passes per wall second.
     pub pair_interactions_per_second: f64,
@@ -76,6 +81,7 @@ pub struct RunRecord {
     pub totals_start: sph::Totals,
     pub totals_end: Option<sph::Totals>,
     pub crate_version: String,
+    /// The code version (see `code_version`).
     pub git_commit: String,
     /// Snapshot paths relative to the run directory, in time order.
     pub snapshots: Vec<String>,
@@ -83,6 +89,9 @@ pub struct RunRecord {
     /// has an exact solution.
     #[serde(default)]
     pub exact: Vec<String>,
+    /// For an interrupted run: the checkpoint that `cargo xtask run --resume DIR` continues.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint: Option<String>,
 }
 
 /// Write `bytes` to `path` through a temporary sibling and a rename, so that readers never see
@@ -157,22 +166,47 @@ pub fn profiles_csv(p: &problems::Profiles) -> Result<Vec<u8>> {
     w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))
 }
 
-/// The current commit, with "-dirty" for uncommitted changes; "unknown" outside a checkout.
-pub fn git_commit() -> String {
-    let run = |args: &[&str]| {
-        std::process::Command::new("git")
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    match run(&["rev-parse", "HEAD"]) {
-        Some(c) if !c.is_empty() => {
-            let dirty = run(&["status", "--porcelain", "--untracked-files=no"])
-                .is_some_and(|s| !s.is_empty());
-            if dirty { format!("{c}-dirty") } else { c }
-        }
-        _ => "unknown".into(),
-    }
+/// The workspace this binary was built from: reference files and the recorded commit are
+/// taken from here, whatever the working directory.
+pub fn workspace_root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lives one level below the workspace root")
+}
+
+/// The workspace's code version: its commit, and for a tree with uncommitted changes
+/// `-dirty-` plus a hash of the diff (two different dirty trees are different versions);
+/// "unknown" outside a checkout. Records and checkpoints carry it; a matrix case counts as
+/// done only under the same version, and a checkpoint resumes only under it.
+pub fn code_version() -> String {
+    static VERSION: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    VERSION
+        .get_or_init(|| {
+            let run = |args: &[&str]| {
+                std::process::Command::new("git")
+                    .arg("-C")
+                    .arg(workspace_root())
+                    .args(args)
+                    .output()
+                    .ok()
+                    .filter(|o| o.status.success())
+                    .map(|o| o.stdout)
+            };
+            let text = |b: Vec<u8>| String::from_utf8_lossy(&b).trim().to_string();
+            match run(&["rev-parse", "HEAD"]).map(text) {
+                Some(c) if !c.is_empty() => {
+                    let dirty = run(&["status", "--porcelain", "--untracked-files=no"])
+                        .map(text)
+                        .is_some_and(|s| !s.is_empty());
+                    if dirty {
+                        let diff = run(&["diff", "HEAD"]).unwrap_or_default();
+                        format!("{c}-dirty-{:016x}", crate::checkpoint::hash(&diff))
+                    } else {
+                        c
+                    }
+                }
+                _ => "unknown".into(),
+            }
+        })
+        .clone()
 }

@@ -1,16 +1,20 @@
 //! One run: build a problem's scene, evolve it, write snapshots and the run record.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail, ensure};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::Path;
+use std::fs;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use problems::Problem;
 use sph::{GradientKind, KernelKind, LimiterKind, SchemeKind, Simulation, SolverConfig};
 
+use crate::checkpoint::{self, Checkpoint, Header, Progress};
+use crate::interrupt;
 use crate::record::{
-    FailureRecord, RunRecord, RunSpec, git_commit, profiles_csv, snapshot_csv, write_atomic,
-    write_json,
+    FailureRecord, RunRecord, RunSpec, code_version, profiles_csv, read_record, snapshot_csv,
+    write_atomic, write_json,
 };
 
 /// What to run; validated choices only.
@@ -37,6 +41,13 @@ pub struct RunOptions {
     pub threads: usize,
     /// Show a progress bar (only drawn on a terminal).
     pub progress: bool,
+    /// Write a checkpoint this often (minutes of wall time); one is always written when a
+    /// signal stops the run.
+    pub checkpoint_every: Option<f64>,
+    /// Replace an existing run in the output directory (once the new one has finished).
+    pub force: bool,
+    /// Test hook: behave as if SIGINT arrived during this step.
+    pub interrupt_at_step: Option<u64>,
 }
 
 impl RunOptions {
@@ -63,14 +74,139 @@ impl RunOptions {
             outputs: None,
             threads: 0,
             progress: false,
+            checkpoint_every: None,
+            force: false,
+            interrupt_at_step: None,
         }
+    }
+
+    /// The options that reproduce a recorded run.
+    pub fn from_spec(spec: &RunSpec) -> Result<Self> {
+        Ok(Self {
+            ia_gradh: spec.ia_gradh,
+            gsph_gradh: spec.gsph_gradh,
+            kappa_max: Some(spec.kappa_max),
+            neighbours: Some(spec.neighbours),
+            kernel: spec.kernel.parse()?,
+            t_end: Some(spec.t_end),
+            outputs: spec.outputs,
+            ..Self::new(
+                &spec.problem,
+                spec.scheme.parse()?,
+                spec.gradient.parse()?,
+                spec.limiter.as_deref().map(str::parse).transpose()?,
+                spec.n,
+            )
+        })
+    }
+
+    /// The spec a run with these options records, without running it.
+    pub fn spec(&self) -> Result<RunSpec> {
+        let problem = problems::lookup(&self.problem)?;
+        problems::with_problem!(&problem, p => self.spec_dim(p.as_ref()))
+    }
+
+    /// The solver configuration of these options.
+    pub fn config(&self) -> SolverConfig {
+        let def = SolverConfig::default();
+        SolverConfig {
+            scheme: self.scheme,
+            gradient: self.gradient,
+            limiter: self.limiter,
+            ia_gradh: self.ia_gradh,
+            gsph_gradh: self.gsph_gradh,
+            neighbours: self.neighbours,
+            kernel: self.kernel,
+            threads: self.threads,
+            kappa_max: self.kappa_max.unwrap_or(def.kappa_max),
+            ..def
+        }
+    }
+
+    /// Check what can be checked before running: the spec, the times and the memory need.
+    fn preflight<const D: usize>(&self, problem: &dyn Problem<D>) -> Result<()> {
+        let spec = self.spec_dim(problem)?;
+        if !(spec.t_end.is_finite() && spec.t_end > 0.0) {
+            bail!("--t-end must be a positive number, got {}", spec.t_end);
+        }
+        if self.outputs == Some(0) {
+            bail!("--outputs must be at least 1");
+        }
+        if let Some(m) = self.checkpoint_every
+            && !(m.is_finite() && m > 0.0)
+        {
+            bail!("--checkpoint-every must be a positive number of minutes, got {m}");
+        }
+        check_memory(
+            problem.particle_count(self.n),
+            D,
+            self.scheme,
+            spec.neighbours,
+        )
+    }
+
+    fn spec_dim<const D: usize>(&self, problem: &dyn Problem<D>) -> Result<RunSpec> {
+        let cfg = self.config();
+        let neighbours = cfg.validate(D).map_err(flag_names)?;
+        Ok(RunSpec {
+            problem: problem.name().to_string(),
+            scheme: self.scheme.to_string(),
+            gradient: self.gradient.to_string(),
+            limiter: cfg.effective_limiter().map(|l| l.to_string()),
+            kernel: cfg.kernel.to_string(),
+            neighbours,
+            n: self.n,
+            t_end: self.t_end.unwrap_or(problem.t_end()),
+            outputs: self.outputs,
+            dimension: D,
+            ia_gradh: cfg.ia_gradh,
+            gsph_gradh: cfg.gsph_gradh,
+            kappa_max: cfg.kappa_max,
+        })
     }
 }
 
-/// Run and, with `out`, write `out/snapshots/*.csv`, `out/exact/*.csv` and `out/run.json`.
+/// Run into `out` (if given): written into a staging directory beside it and swapped in
+/// whole when the run ends, so `out` never holds a mix of two runs.
 pub fn execute(opts: &RunOptions, out: Option<&Path>) -> Result<RunRecord> {
     let problem = problems::lookup(&opts.problem)?;
-    problems::with_problem!(&problem, p => run_dim(p.as_ref(), opts, out))
+    // everything that can be checked without running, before anything is written
+    problems::with_problem!(&problem, p => opts.preflight(p.as_ref()))?;
+    let dirs = out.map(|o| Dirs::fresh(o, opts.force)).transpose()?;
+    let staging = dirs.as_ref().map(|d| d.staging.clone());
+    let result = problems::with_problem!(&problem, p => run_dim(p.as_ref(), opts, dirs, None));
+    if result.is_err()
+        && let Some(s) = staging
+        && !s.join(CHECKPOINT).exists()
+    {
+        // a run that could not start leaves nothing behind
+        let _ = fs::remove_dir_all(s);
+    }
+    result
+}
+
+/// Continue the interrupted run in `dir` from its checkpoint. `threads` and `progress` may
+/// differ from the original run (results do not depend on them).
+pub fn resume(
+    dir: &Path,
+    threads: usize,
+    progress: bool,
+    checkpoint_every: Option<f64>,
+) -> Result<RunRecord> {
+    let (dirs, path) = Dirs::locate(dir)?;
+    // checked before the directory is touched
+    let ckpt = Checkpoint::read(&path)?;
+    let spec = &ckpt.header.spec;
+    let opts = RunOptions {
+        threads,
+        progress,
+        checkpoint_every,
+        ..RunOptions::from_spec(spec)?
+    };
+    let problem = problems::lookup(&spec.problem)?;
+    problems::with_problem!(&problem, p => opts.preflight(p.as_ref()))?;
+    dirs.take_over()?;
+    problems::with_problem!(&problem, p => run_dim(p.as_ref(), &opts, Some(dirs), Some(ckpt)))
 }
 
 /// File name shared by a snapshot and its exact curves: output index, then the time at full
@@ -79,18 +215,192 @@ fn output_name(k: usize, t: f64) -> String {
     format!("{k:04}-t{t}.csv")
 }
 
+pub const CHECKPOINT: &str = "checkpoint.bin";
+
+/// A run's final directory and the staging directory it is written in.
+pub struct Dirs {
+    pub out: PathBuf,
+    pub staging: PathBuf,
+}
+
+impl Dirs {
+    fn staging_of(out: &Path) -> Result<(PathBuf, PathBuf)> {
+        let out = std::path::absolute(out)
+            .with_context(|| format!("--out {}: cannot resolve the path", out.display()))?;
+        let out: PathBuf = out.components().collect();
+        let (Some(parent), Some(name)) = (out.parent(), out.file_name()) else {
+            bail!("--out {} must name a directory", out.display());
+        };
+        let staging = parent.join(format!(".{}.partial", name.to_string_lossy()));
+        Ok((out, staging))
+    }
+
+    /// Directories for a new run; refuses an occupied `out` unless `force`.
+    pub fn fresh(out: &Path, force: bool) -> Result<Self> {
+        let (out, staging) = Self::staging_of(out)?;
+        if out.exists() && !out.is_dir() {
+            bail!("--out {} exists and is not a directory", out.display());
+        }
+        let occupied = out.is_dir()
+            && fs::read_dir(&out)
+                .with_context(|| format!("cannot read --out {}", out.display()))?
+                .next()
+                .is_some();
+        if !force {
+            if occupied {
+                let hint = match read_record(&out.join("run.json")) {
+                    Ok(r) if r.status == "interrupted" => {
+                        "; it holds an interrupted run: --resume continues it, --force replaces it"
+                    }
+                    Ok(_) => "; it holds a run: --force replaces it once the new run has finished",
+                    Err(_) => "; --force replaces its contents once the new run has finished",
+                };
+                bail!("--out {} is not empty{hint}", out.display());
+            }
+            if staging.exists() {
+                bail!(
+                    "an unfinished run of --out {} is in {}: --resume continues it, --force \
+                     discards it",
+                    out.display(),
+                    staging.display()
+                );
+            }
+        }
+        if staging.exists() {
+            fs::remove_dir_all(&staging)
+                .with_context(|| format!("cannot remove {}", staging.display()))?;
+        }
+        let dirs = Self { out, staging };
+        dirs.check_writable()?;
+        Ok(dirs)
+    }
+
+    /// Directories and the checkpoint of an interrupted run of `out` (nothing is moved yet).
+    fn locate(out: &Path) -> Result<(Self, PathBuf)> {
+        let (out, staging) = Self::staging_of(out)?;
+        // the staging one first: a run stopped before its directory was swapped in
+        let found = [staging.join(CHECKPOINT), out.join(CHECKPOINT)]
+            .into_iter()
+            .find(|p| p.is_file());
+        if let Some(p) = found {
+            return Ok((Self { out, staging }, p));
+        }
+        let what = match read_record(&out.join("run.json")) {
+            Ok(r) => format!("its run has status '{}'", r.status),
+            Err(_) => "it holds no run".into(),
+        };
+        bail!(
+            "--resume {}: nothing to resume ({what}, no {CHECKPOINT})",
+            out.display()
+        );
+    }
+
+    /// Continue in the staging directory: move `out` there if the checkpoint is in `out`.
+    fn take_over(&self) -> Result<()> {
+        let (out, staging) = (&self.out, &self.staging);
+        if !staging.join(CHECKPOINT).is_file() {
+            if staging.exists() {
+                fs::remove_dir_all(staging)
+                    .with_context(|| format!("cannot remove {}", staging.display()))?;
+            }
+            fs::rename(out, staging).with_context(|| {
+                format!("cannot move {} to {}", out.display(), staging.display())
+            })?;
+        }
+        self.check_writable()
+    }
+
+    /// Found out before the first step, not after the whole run.
+    fn check_writable(&self) -> Result<()> {
+        for sub in ["snapshots", "exact"] {
+            fs::create_dir_all(self.staging.join(sub))
+                .with_context(|| format!("cannot write to --out {}", self.out.display()))?;
+        }
+        let probe = self.staging.join(".probe");
+        write_atomic(&probe, b"probe")
+            .and_then(|()| fs::remove_file(&probe).map_err(Into::into))
+            .with_context(|| format!("cannot write to --out {}", self.out.display()))
+    }
+
+    /// Swap the staging directory in as `out`. An interrupted run does not displace a
+    /// finished one (it stays in staging, where `--resume` finds it); returns whether the
+    /// swap happened.
+    fn publish(&self, interrupted: bool) -> Result<bool> {
+        let (out, staging) = (&self.out, &self.staging);
+        if out.exists() {
+            let finished =
+                read_record(&out.join("run.json")).is_ok_and(|r| r.status != "interrupted");
+            if interrupted && finished {
+                return Ok(false);
+            }
+            let old = staging.with_extension("old");
+            if old.exists() {
+                fs::remove_dir_all(&old)
+                    .with_context(|| format!("cannot remove {}", old.display()))?;
+            }
+            fs::rename(out, &old)
+                .with_context(|| format!("cannot move {} aside", out.display()))?;
+            fs::rename(staging, out)
+                .with_context(|| format!("cannot move the new run into {}", out.display()))?;
+            fs::remove_dir_all(&old).with_context(|| format!("cannot remove {}", old.display()))?;
+        } else {
+            fs::rename(staging, out)
+                .with_context(|| format!("cannot move the new run into {}", out.display()))?;
+        }
+        Ok(true)
+    }
+}
+
+/// Rough bytes per particle of a run (state, neighbour lists, pair records), calibrated on
+/// measured peak RSS (2D, 32 neighbours: SSPH 1.3 KB, GSPH 2.3 KB), plus CSV text per output.
+fn bytes_per_particle(dim: usize, scheme: SchemeKind, neighbours: f64) -> f64 {
+    let per_neighbour = match scheme {
+        SchemeKind::Gsph => 70.0,
+        _ => 35.0,
+    } * if dim == 3 { 1.3 } else { 1.0 };
+    400.0 + neighbours * per_neighbour
+}
+
+/// MemAvailable of /proc/meminfo in bytes (None where there is no such file).
+fn available_memory() -> Option<f64> {
+    let text = fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// Refuse a run that would not fit in memory, before allocating anything.
+fn check_memory(particles: f64, dim: usize, scheme: SchemeKind, neighbours: f64) -> Result<()> {
+    let need = particles * bytes_per_particle(dim, scheme, neighbours);
+    if let Some(avail) = available_memory()
+        && need > avail
+    {
+        bail!(
+            "the run needs about {:.1} GiB for {particles:.3e} particles, but only {:.1} GiB of \
+             memory is available: lower --n",
+            need / GIB,
+            avail / GIB
+        );
+    }
+    Ok(())
+}
+
+const GIB: f64 = 1024.0 * 1024.0 * 1024.0;
+
+/// Cores a run with `threads` pool threads actually has.
+pub fn cores_used(threads: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    threads.clamp(1, cores)
+}
+
 fn run_dim<const D: usize>(
     problem: &dyn Problem<D>,
     opts: &RunOptions,
-    out: Option<&Path>,
+    dirs: Option<Dirs>,
+    resume: Option<Checkpoint>,
 ) -> Result<RunRecord> {
-    let scene = problem.scene(opts.n)?;
-    let t_end = opts.t_end.unwrap_or(scene.t_end);
-    if !(t_end.is_finite() && t_end > 0.0) {
-        bail!("--t-end must be a positive number, got {t_end}");
-    }
+    let t_end = opts.t_end.unwrap_or(problem.t_end());
     let outputs = match opts.outputs {
-        Some(0) => bail!("--outputs must be at least 1"),
         Some(k) => problems::even_outputs(t_end, k),
         None => problem.outputs(t_end),
     };
@@ -103,109 +413,134 @@ fn run_dim<const D: usize>(
         a.1 |= same && b.1;
         same
     });
-    let cfg = SolverConfig {
-        scheme: opts.scheme,
-        gradient: opts.gradient,
-        limiter: opts.limiter,
-        ia_gradh: opts.ia_gradh,
-        gsph_gradh: opts.gsph_gradh,
-        neighbours: opts.neighbours,
-        kernel: opts.kernel,
-        threads: opts.threads,
-        ..Default::default()
-    };
-    let cfg = SolverConfig {
-        kappa_max: opts.kappa_max.unwrap_or(cfg.kappa_max),
-        ..cfg
-    };
-    let neighbours = cfg.validate(D)?;
-    let spec = RunSpec {
-        problem: problem.name().to_string(),
-        scheme: opts.scheme.to_string(),
-        gradient: opts.gradient.to_string(),
-        limiter: cfg.effective_limiter().map(|l| l.to_string()),
-        kernel: cfg.kernel.to_string(),
-        neighbours,
-        n: opts.n,
-        t_end,
-        outputs: opts.outputs,
-        dimension: D,
-        ia_gradh: cfg.ia_gradh,
-        gsph_gradh: cfg.gsph_gradh,
-        kappa_max: cfg.kappa_max,
-    };
-    if let Some(dir) = out {
-        for sub in ["snapshots", "exact"] {
-            std::fs::create_dir_all(dir.join(sub)).map_err(|e| {
-                anyhow::anyhow!("cannot create output directory {}: {e}", dir.display())
-            })?;
-        }
+    let cfg = opts.config();
+    let spec = opts.spec_dim(problem)?;
+    if let Some(c) = &resume {
+        ensure!(
+            c.header.spec == spec && c.header.solver == "sph",
+            "the checkpoint's run ({:?}) is not the one asked for ({spec:?})",
+            c.header.spec
+        );
     }
+    let scene = problem.scene(opts.n)?;
     let bar = progress_bar(opts.progress, &spec);
-    let mut wall = 0.0;
     let clock = Instant::now();
-    let mut sim = Simulation::new(scene.particles, scene.domain, scene.gamma, &cfg)?;
-    wall += clock.elapsed().as_secs_f64();
+    let mut sim =
+        Simulation::new(scene.particles, scene.domain, scene.gamma, &cfg).map_err(flag_names)?;
+    let mut wall = clock.elapsed().as_secs_f64();
     let start_totals = sim.totals();
     let start = sim.snapshot();
-    let mut snapshots = Vec::new();
-    let mut exact_files = Vec::new();
+    let mut done = Progress::default();
+    if let Some(mut c) = resume {
+        checkpoint::load_sph(&mut c, &mut sim)?;
+        done = c.header.progress;
+        wall = done.wall_seconds;
+    }
     let mut metrics = Default::default();
-    let mut series = problems::Series::new();
     let mut failure = None;
-    for &(t_stop, is_output) in &stops {
+    let mut interrupted = None;
+    let every = opts.checkpoint_every.map(|m| m * 60.0);
+    let mut last_checkpoint = Instant::now();
+    let save = |sim: &Simulation<D>, done: &Progress, wall: f64| -> Result<()> {
+        let Some(d) = &dirs else { return Ok(()) };
+        let mut c = Checkpoint::new(Header {
+            code_version: code_version(),
+            crate_version: env!("CARGO_PKG_VERSION").into(),
+            solver: "sph".into(),
+            spec: spec.clone(),
+            progress: Progress {
+                wall_seconds: wall,
+                ..done.clone()
+            },
+            scalars: serde_json::Value::Null,
+        });
+        checkpoint::save_sph(&mut c, sim)?;
+        c.write(&d.staging.join(CHECKPOINT))?;
+        Ok(())
+    };
+    while done.next_stop < stops.len() {
+        let (t_stop, is_output) = stops[done.next_stop];
         let clock = Instant::now();
-        let result = sim.advance_to(t_stop, &mut |s| {
+        let result = sim.advance_until(t_stop, &mut |s| {
             bar.set_position((1000.0 * s.t / t_end) as u64);
             if s.step % 16 == 0 {
                 bar.set_message(format!("step {} dt {:.2e}", s.step, s.dt));
             }
+            if opts.interrupt_at_step == Some(s.step) {
+                interrupt::request();
+            }
+            let due = every.is_some_and(|e| last_checkpoint.elapsed().as_secs_f64() >= e);
+            if interrupt::requested().is_some() || due {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
         });
         wall += clock.elapsed().as_secs_f64();
-        if let Err(f) = result {
-            // the state after a failed step is not a solution: record no metrics
-            metrics = Default::default();
-            failure = Some(FailureRecord {
-                t: f.t,
-                step: f.step,
-                reason: f.reason.to_string(),
-                class: f.reason.class().to_string(),
-            });
-            break;
+        match result {
+            Err(f) => {
+                // the state after a failed step is not a solution: record no metrics
+                metrics = Default::default();
+                failure = Some(FailureRecord {
+                    t: f.t,
+                    step: f.step,
+                    reason: f.reason.to_string(),
+                    class: f.reason.class().to_string(),
+                });
+                break;
+            }
+            Ok(false) => {
+                save(&sim, &done, wall)?;
+                last_checkpoint = Instant::now();
+                if let Some(sig) = interrupt::requested() {
+                    interrupted = Some(sig);
+                    break;
+                }
+                continue;
+            }
+            Ok(true) => {}
         }
         let snap = sim.snapshot();
         for (k, v) in problem.series(&snap, &start) {
-            series.entry(k).or_default().push((snap.t, v));
+            done.series.entry(k).or_default().push((snap.t, v));
         }
         if t_stop == t_end {
             metrics = problem.measure(&snap, &start);
-            metrics.extend(problem.series_metrics(&series));
+            metrics.extend(problem.series_metrics(&done.series));
             // JSON has no NaN: a metric that could not be formed is left out
             metrics.retain(|_, v| v.is_finite());
         }
-        if is_output && let Some(dir) = out {
-            let name = output_name(snapshots.len(), t_stop);
+        if is_output && let Some(d) = &dirs {
+            let name = output_name(done.snapshots.len(), t_stop);
             let rel = format!("snapshots/{name}");
-            write_atomic(&dir.join(&rel), &snapshot_csv(&snap)?)?;
-            snapshots.push(rel);
+            write_atomic(&d.staging.join(&rel), &snapshot_csv(&snap)?)?;
+            done.snapshots.push(rel);
             if let Some(prof) = problem.exact(t_stop, EXACT_SAMPLES) {
                 let rel = format!("exact/{name}");
-                write_atomic(&dir.join(&rel), &profiles_csv(&prof)?)?;
-                exact_files.push(rel);
+                write_atomic(&d.staging.join(&rel), &profiles_csv(&prof)?)?;
+                done.exact.push(rel);
             }
         }
+        done.next_stop += 1;
     }
     bar.finish_and_clear();
     let end_totals = sim.totals();
     let c = sim.counters();
     let particles = sim.len();
     let threads = sim.threads();
+    let cores = cores_used(threads);
+    let status = match (&failure, interrupted) {
+        (Some(_), _) => "failed",
+        (None, Some(_)) => "interrupted",
+        (None, None) => "ok",
+    };
     let record = RunRecord {
         spec,
-        status: if failure.is_some() { "failed" } else { "ok" }.into(),
+        status: status.into(),
         failure,
         metrics,
-        series: series
+        series: done
+            .series
             .into_iter()
             .map(|(k, v)| (k, v.into_iter().filter(|p| p.1.is_finite()).collect()))
             .collect(),
@@ -214,8 +549,9 @@ fn run_dim<const D: usize>(
         t_reached: sim.time(),
         wall_seconds: wall,
         threads,
+        cores_used: cores,
         particle_updates_per_second_per_core: particles as f64 * sim.steps() as f64
-            / (wall * threads as f64),
+            / (wall * cores as f64),
         pair_interactions_per_second: c.pairs as f64 / wall,
         counters: c,
         energy_drift: Some((end_totals.energy - start_totals.energy) / start_totals.energy)
@@ -232,14 +568,47 @@ fn run_dim<const D: usize>(
             v.iter().all(|x| x.is_finite())
         }),
         crate_version: env!("CARGO_PKG_VERSION").into(),
-        git_commit: git_commit(),
-        snapshots,
-        exact: exact_files,
+        git_commit: code_version(),
+        snapshots: done.snapshots,
+        exact: done.exact,
+        checkpoint: interrupted.map(|_| CHECKPOINT.to_string()),
     };
-    if let Some(dir) = out {
-        write_json(&dir.join("run.json"), &record)?;
+    if let Some(d) = &dirs {
+        if interrupted.is_none() {
+            let ckpt = d.staging.join(CHECKPOINT);
+            if ckpt.exists() {
+                fs::remove_file(&ckpt)
+                    .with_context(|| format!("cannot remove {}", ckpt.display()))?;
+            }
+        }
+        write_json(&d.staging.join("run.json"), &record)?;
+        let swapped = d.publish(interrupted.is_some())?;
+        if !swapped {
+            eprintln!(
+                "interrupted: {} keeps its finished run; this one waits in {} (--resume {} \
+                 continues it)",
+                d.out.display(),
+                d.staging.display(),
+                d.out.display()
+            );
+        }
     }
     Ok(record)
+}
+
+/// Name the command-line flag, not the configuration field, in a configuration error.
+fn flag_names(e: sph::ConfigError) -> anyhow::Error {
+    match e {
+        sph::ConfigError::Invalid { name, value, need } => {
+            anyhow::anyhow!("invalid --{} {value}: need {need}", name.replace('_', "-"))
+        }
+        sph::ConfigError::Combination(msg) => anyhow::anyhow!(
+            "{}",
+            msg.replace("ia_gradh", "--ia-gradh")
+                .replace("gsph_gradh", "--gsph-gradh")
+        ),
+        e => e.into(),
+    }
 }
 
 /// Points of the exact curves written beside each snapshot.

@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result};
 use serde::Deserialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -38,70 +38,217 @@ struct Case {
     rationale: String,
 }
 
-/// A relation between two cases: metric(n_high) <= max_ratio * metric(n_low).
+/// A relation between two cases: metric(n_high) <= max_ratio * metric(n_low). Its cases run
+/// whenever the claim is selected (`quick` claims under --quick), listed as cases or not.
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Claim {
     problem: String,
     scheme: String,
     gradient: String,
+    #[serde(default)]
+    limiter: Option<String>,
     metric: String,
     n_low: usize,
     n_high: usize,
     max_ratio: f64,
+    #[serde(default)]
+    quick: bool,
     rationale: String,
 }
 
-pub fn verify(quick: bool, out: Option<&Path>, bounds: &Path) -> Result<ExitCode> {
+/// What identifies a run of the verification set.
+type Key = (String, String, String, Option<String>, usize);
+
+fn label(k: &Key) -> String {
+    match &k.3 {
+        Some(l) => format!("{}-{}-{}-{l}-n{}", k.0, k.1, k.2, k.4),
+        None => format!("{}-{}-{}-n{}", k.0, k.1, k.2, k.4),
+    }
+}
+
+/// The options of a run, checked without running it.
+fn options(k: &Key) -> Result<RunOptions> {
+    let opts = RunOptions {
+        progress: true,
+        ..RunOptions::new(
+            &k.0,
+            k.1.parse()?,
+            k.2.parse()?,
+            k.3.as_deref().map(str::parse).transpose()?,
+            k.4,
+        )
+    };
+    anyhow::ensure!(k.4 > 0, "resolution n must be positive");
+    opts.spec()?;
+    Ok(opts)
+}
+
+/// Every metric name a problem's runs can record: those of a measurement of its initial
+/// state and of the series metrics formed from it (a problem names each metric it can form,
+/// with NaN where it cannot).
+fn known_metrics(problem: &str) -> Result<BTreeSet<String>> {
+    let p = problems::lookup(problem)?;
+    problems::with_problem!(&p, p => {
+        let p = p.as_ref();
+        let scene = p.scene(p.resolutions().quick)?;
+        let s0 = problems::exact_snapshot(p, &scene.particles.x, &scene.particles.m);
+        let mut names: BTreeSet<String> = p.measure(&s0, &s0).into_keys().collect();
+        let mut series = problems::Series::new();
+        for t in [0.0, 0.5 * p.t_end(), p.t_end()] {
+            for (k, v) in p.series(&s0, &s0) {
+                series.entry(k).or_default().push((t, v));
+            }
+        }
+        names.extend(p.series_metrics(&series).into_keys());
+        Ok(names)
+    })
+}
+
+/// Check the whole file before the first run: every problem, combination and metric exists,
+/// every bound is a finite number, every case has a bound, every claim is well formed.
+fn validate(file: &BoundsFile) -> Result<()> {
+    let mut metrics: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    let mut known = |problem: &str, metric: &str, what: &str| -> Result<()> {
+        if !metrics.contains_key(problem) {
+            metrics.insert(problem.to_string(), known_metrics(problem)?);
+        }
+        let names = &metrics[problem];
+        anyhow::ensure!(
+            names.contains(metric),
+            "{what}: {problem} has no metric '{metric}' (it has: {})",
+            names.iter().cloned().collect::<Vec<_>>().join(", ")
+        );
+        Ok(())
+    };
+    for c in &file.cases {
+        let key = c.key();
+        let what = format!("case {}", label(&key));
+        options(&key).with_context(|| what.clone())?;
+        anyhow::ensure!(
+            !(c.max.is_empty() && c.min.is_empty()),
+            "{what}: no bound in 'max' or 'min' (a case must check something)"
+        );
+        for (k, v) in c.max.iter().chain(&c.min) {
+            anyhow::ensure!(v.is_finite(), "{what}: the bound on {k} is not a number");
+            known(&c.problem, k, &what)?;
+        }
+        anyhow::ensure!(!c.rationale.trim().is_empty(), "{what}: empty rationale");
+    }
+    for cl in &file.claims {
+        let what = format!(
+            "claim on {} {} {} {}",
+            cl.problem, cl.scheme, cl.gradient, cl.metric
+        );
+        for n in [cl.n_low, cl.n_high] {
+            options(&cl.key(n)).with_context(|| what.clone())?;
+        }
+        anyhow::ensure!(cl.n_low != cl.n_high, "{what}: n_low equals n_high");
+        anyhow::ensure!(
+            cl.max_ratio.is_finite() && cl.max_ratio > 0.0,
+            "{what}: max_ratio must be a positive number"
+        );
+        known(&cl.problem, &cl.metric, &what)?;
+        anyhow::ensure!(!cl.rationale.trim().is_empty(), "{what}: empty rationale");
+    }
+    Ok(())
+}
+
+impl Case {
+    fn key(&self) -> Key {
+        (
+            self.problem.clone(),
+            self.scheme.clone(),
+            self.gradient.clone(),
+            self.limiter.clone(),
+            self.n,
+        )
+    }
+}
+
+impl Claim {
+    fn key(&self, n: usize) -> Key {
+        (
+            self.problem.clone(),
+            self.scheme.clone(),
+            self.gradient.clone(),
+            self.limiter.clone(),
+            n,
+        )
+    }
+}
+
+pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Result<ExitCode> {
     let text = std::fs::read_to_string(bounds)
         .with_context(|| format!("cannot read bounds file {}", bounds.display()))?;
     let file: BoundsFile = serde_json::from_str(&text)
         .with_context(|| format!("{} is not a valid bounds file", bounds.display()))?;
+    validate(&file).with_context(|| format!("{} is not a valid bounds file", bounds.display()))?;
+    if check {
+        println!(
+            "verify: {} is valid ({} cases, {} claims)",
+            bounds.display(),
+            file.cases.len(),
+            file.claims.len()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
     let cases: Vec<&Case> = file.cases.iter().filter(|c| c.quick || !quick).collect();
+    let claims: Vec<&Claim> = file.claims.iter().filter(|c| c.quick || !quick).collect();
     anyhow::ensure!(!cases.is_empty(), "{}: no cases selected", bounds.display());
+    // the runs: the selected cases, then what the selected claims need beyond them
+    let mut runs: Vec<Key> = Vec::new();
+    for k in cases.iter().map(|c| c.key()).chain(
+        claims
+            .iter()
+            .flat_map(|c| [c.key(c.n_low), c.key(c.n_high)]),
+    ) {
+        if !runs.contains(&k) {
+            runs.push(k);
+        }
+    }
     println!(
         "{:<32} {:>6} {:>6} {:>8} {:>10}  headline metrics; verdict",
         "case (n)", "N", "steps", "seconds", "upd/s/core"
     );
     let mut failures = Vec::new();
-    let mut results: BTreeMap<(String, String, String, usize), BTreeMap<String, f64>> =
-        BTreeMap::new();
-    for c in cases {
-        let opts = RunOptions {
-            progress: true,
-            ..RunOptions::new(
-                &c.problem,
-                c.scheme.parse()?,
-                c.gradient.parse()?,
-                c.limiter.as_deref().map(str::parse).transpose()?,
-                c.n,
-            )
-        };
-        let label = match &c.limiter {
-            Some(l) => format!("{}-{}-{}-{l}-n{}", c.problem, c.scheme, c.gradient, c.n),
-            None => format!("{}-{}-{}-n{}", c.problem, c.scheme, c.gradient, c.n),
-        };
+    let mut results: BTreeMap<Key, BTreeMap<String, f64>> = BTreeMap::new();
+    for key in &runs {
+        if let Some(sig) = crate::interrupt::requested() {
+            println!("verify: interrupted");
+            return Ok(ExitCode::from(crate::interrupt::exit_status(sig)));
+        }
+        let label = label(key);
         let dir = out.map(|o| o.join(&label));
+        let opts = RunOptions {
+            force: true,
+            ..options(key)?
+        };
         let rec = execute(&opts, dir.as_deref())?;
         let mut bad: Vec<String> = Vec::new();
         if let Some(f) = &rec.failure {
             bad.push(format!("run failed at t = {}: {}", f.t, f.reason));
         }
-        for (k, &limit) in &c.max {
-            match rec.metrics.get(k) {
-                Some(&v) if v <= limit => {}
-                Some(&v) => bad.push(format!("{k} = {v:.4e} > {limit:.4e}")),
-                None => bad.push(format!("metric {k} missing")),
+        if rec.status == "interrupted" {
+            bad.push("interrupted".into());
+        }
+        for c in cases.iter().filter(|c| c.key() == *key) {
+            for (k, &limit) in &c.max {
+                match rec.metrics.get(k) {
+                    Some(&v) if v <= limit => {}
+                    Some(&v) => bad.push(format!("{k} = {v:.4e} > {limit:.4e}")),
+                    None => bad.push(format!("metric {k} missing")),
+                }
+            }
+            for (k, &limit) in &c.min {
+                match rec.metrics.get(k) {
+                    Some(&v) if v >= limit => {}
+                    Some(&v) => bad.push(format!("{k} = {v:.4e} < {limit:.4e}")),
+                    None => bad.push(format!("metric {k} missing")),
+                }
             }
         }
-        for (k, &limit) in &c.min {
-            match rec.metrics.get(k) {
-                Some(&v) if v >= limit => {}
-                Some(&v) => bad.push(format!("{k} = {v:.4e} < {limit:.4e}")),
-                None => bad.push(format!("metric {k} missing")),
-            }
-        }
-        let headline: Vec<String> = problems::lookup(&c.problem)?
+        let headline: Vec<String> = problems::lookup(&key.0)?
             .headline()
             .iter()
             .filter_map(|k| rec.metrics.get(*k).map(|v| format!("{k} {v:.4e}")))
@@ -123,51 +270,49 @@ pub fn verify(quick: bool, out: Option<&Path>, bounds: &Path) -> Result<ExitCode
         if !bad.is_empty() {
             failures.push(format!("{label}: {}", bad.join("; ")));
         }
-        if c.limiter.is_none() {
-            results.insert(
-                (c.problem.clone(), c.scheme.clone(), c.gradient.clone(), c.n),
-                rec.metrics,
-            );
-        }
+        results.insert(key.clone(), rec.metrics);
     }
-    for cl in &file.claims {
-        let key = |n| {
-            (
-                cl.problem.clone(),
-                cl.scheme.clone(),
-                cl.gradient.clone(),
-                n,
-            )
-        };
-        let (Some(lo), Some(hi)) = (results.get(&key(cl.n_low)), results.get(&key(cl.n_high)))
-        else {
-            continue; // not in this selection
-        };
-        let (a, b) = (
-            lo.get(&cl.metric).copied().unwrap_or(f64::NAN),
-            hi.get(&cl.metric).copied().unwrap_or(f64::NAN),
-        );
-        let ok = b <= cl.max_ratio * a;
+    for cl in &claims {
+        let (lo, hi) = (&results[&cl.key(cl.n_low)], &results[&cl.key(cl.n_high)]);
+        let (a, b) = (lo.get(&cl.metric).copied(), hi.get(&cl.metric).copied());
+        let ratio = a.zip(b).map(|(a, b)| b / a);
+        // a metric that is missing (a failed run) fails the claim
+        let ok = ratio.is_some_and(|r| r <= cl.max_ratio);
         println!(
-            "claim: {} {} {} {}(n={}) / {}(n={}) = {:.3} <= {} : {}  ({})",
+            "claim: {} {} {}{} {}(n={}) / {}(n={}) = {} <= {} : {}  ({})",
             cl.problem,
             cl.scheme,
             cl.gradient,
+            cl.limiter
+                .as_deref()
+                .map(|l| format!(" {l}"))
+                .unwrap_or_default(),
             cl.metric,
             cl.n_high,
             cl.metric,
             cl.n_low,
-            b / a,
+            ratio.map_or("missing".into(), |r| format!("{r:.3}")),
             cl.max_ratio,
             if ok { "ok" } else { "FAIL" },
             cl.rationale
         );
         if !ok {
-            failures.push(format!("claim on {} {} failed", cl.problem, cl.metric));
+            failures.push(format!(
+                "claim on {} {} {} n={}..{} failed",
+                cl.problem, cl.scheme, cl.metric, cl.n_low, cl.n_high
+            ));
         }
     }
+    let skipped = file.claims.len() - claims.len();
+    if skipped > 0 {
+        println!("({skipped} claim(s) belong to the full set only: run without --quick)");
+    }
     if failures.is_empty() {
-        println!("verify: all checks passed");
+        println!(
+            "verify: all checks passed ({} runs, {} claims)",
+            runs.len(),
+            claims.len()
+        );
         Ok(ExitCode::SUCCESS)
     } else {
         println!("verify: {} regression(s):", failures.len());

@@ -1,0 +1,355 @@
+//! Checkpoint files: a JSON header (spec, code version, run progress, solver scalars) and the
+//! solver's arrays as raw little-endian words, closed by a checksum over everything before it.
+//!
+//! Layout: `MAGIC`, header length (u64), header JSON, then per array: name length (u32), name,
+//! kind (u8: 0 = f64, 1 = u32), element count (u64), elements; last the checksum (u64).
+//! Written through a temporary file and a rename, so a checkpoint on disk is always whole.
+
+use anyhow::{Context, Result, bail, ensure};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use sph::{Counters, SimState, Simulation, Vector};
+
+use crate::record::{RunSpec, code_version, write_atomic};
+
+const MAGIC: &[u8; 16] = b"sphbench-ckpt-1\n";
+
+/// 64-bit FNV-1a over 8-byte little-endian words (the tail zero-padded), then the length:
+/// fast enough for checkpoints of millions of particles, and any flipped bit changes it.
+pub fn hash(bytes: &[u8]) -> u64 {
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut chunks = bytes.chunks_exact(8);
+    for c in &mut chunks {
+        h = (h ^ u64::from_le_bytes(c.try_into().expect("8 bytes"))).wrapping_mul(PRIME);
+    }
+    let mut tail = [0u8; 8];
+    tail[..chunks.remainder().len()].copy_from_slice(chunks.remainder());
+    h = (h ^ u64::from_le_bytes(tail)).wrapping_mul(PRIME);
+    (h ^ bytes.len() as u64).wrapping_mul(PRIME)
+}
+
+/// Where a run stood when the checkpoint was written (besides the solver state).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Progress {
+    /// Index of the next output/series stop to reach.
+    pub next_stop: usize,
+    pub snapshots: Vec<String>,
+    pub exact: Vec<String>,
+    pub series: BTreeMap<String, Vec<(f64, f64)>>,
+    /// Solver wall seconds so far.
+    pub wall_seconds: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Header {
+    pub code_version: String,
+    pub crate_version: String,
+    /// "sph" (the mesh solver will add its own).
+    pub solver: String,
+    pub spec: RunSpec,
+    pub progress: Progress,
+    /// The solver's scalars.
+    pub scalars: serde_json::Value,
+}
+
+enum Array {
+    F64(Vec<f64>),
+    U32(Vec<u32>),
+}
+
+/// A checkpoint in memory: header plus named arrays.
+pub struct Checkpoint {
+    pub header: Header,
+    arrays: BTreeMap<String, Array>,
+}
+
+impl Checkpoint {
+    pub fn new(header: Header) -> Self {
+        Self {
+            header,
+            arrays: BTreeMap::new(),
+        }
+    }
+
+    fn put_f64(&mut self, name: &str, v: Vec<f64>) {
+        self.arrays.insert(name.into(), Array::F64(v));
+    }
+
+    fn put_u32(&mut self, name: &str, v: Vec<u32>) {
+        self.arrays.insert(name.into(), Array::U32(v));
+    }
+
+    fn take_f64(&mut self, name: &str) -> Result<Vec<f64>> {
+        match self.arrays.remove(name) {
+            Some(Array::F64(v)) => Ok(v),
+            _ => bail!("checkpoint has no f64 array '{name}'"),
+        }
+    }
+
+    fn take_u32(&mut self, name: &str) -> Result<Vec<u32>> {
+        match self.arrays.remove(name) {
+            Some(Array::U32(v)) => Ok(v),
+            _ => bail!("checkpoint has no u32 array '{name}'"),
+        }
+    }
+
+    pub fn to_bytes(&self) -> Result<Vec<u8>> {
+        let header = serde_json::to_vec(&self.header)?;
+        let size: usize = self
+            .arrays
+            .values()
+            .map(|a| match a {
+                Array::F64(v) => 8 * v.len(),
+                Array::U32(v) => 4 * v.len(),
+            })
+            .sum();
+        let mut b = Vec::with_capacity(MAGIC.len() + header.len() + size + 64 * 16);
+        b.extend_from_slice(MAGIC);
+        b.extend_from_slice(&(header.len() as u64).to_le_bytes());
+        b.extend_from_slice(&header);
+        for (name, a) in &self.arrays {
+            b.extend_from_slice(&(name.len() as u32).to_le_bytes());
+            b.extend_from_slice(name.as_bytes());
+            match a {
+                Array::F64(v) => {
+                    b.push(0);
+                    b.extend_from_slice(&(v.len() as u64).to_le_bytes());
+                    v.iter().for_each(|x| b.extend_from_slice(&x.to_le_bytes()));
+                }
+                Array::U32(v) => {
+                    b.push(1);
+                    b.extend_from_slice(&(v.len() as u64).to_le_bytes());
+                    v.iter().for_each(|x| b.extend_from_slice(&x.to_le_bytes()));
+                }
+            }
+        }
+        let h = hash(&b);
+        b.extend_from_slice(&h.to_le_bytes());
+        Ok(b)
+    }
+
+    pub fn from_bytes(b: &[u8]) -> Result<Self> {
+        ensure!(
+            b.len() >= MAGIC.len() + 16 && &b[..MAGIC.len()] == MAGIC,
+            "not a sphbench checkpoint (or a format this version does not read)"
+        );
+        let (body, sum) = b.split_at(b.len() - 8);
+        ensure!(
+            hash(body) == u64::from_le_bytes(sum.try_into().expect("8 bytes")),
+            "checksum mismatch: the checkpoint is corrupt or truncated"
+        );
+        let mut r = Cursor {
+            b: body,
+            at: MAGIC.len(),
+        };
+        let len = r.u64()? as usize;
+        let header: Header =
+            serde_json::from_slice(r.take(len)?).context("checkpoint header is not valid")?;
+        let mut arrays = BTreeMap::new();
+        while r.at < body.len() {
+            let nlen = r.u32()? as usize;
+            let name = String::from_utf8(r.take(nlen)?.to_vec())?;
+            let kind = r.take(1)?[0];
+            let count = r.u64()? as usize;
+            let a = match kind {
+                0 => Array::F64(
+                    r.take(count.checked_mul(8).context("array too long")?)?
+                        .chunks_exact(8)
+                        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+                        .collect(),
+                ),
+                1 => Array::U32(
+                    r.take(count.checked_mul(4).context("array too long")?)?
+                        .chunks_exact(4)
+                        .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")))
+                        .collect(),
+                ),
+                k => bail!("array '{name}' has unknown kind {k}"),
+            };
+            arrays.insert(name, a);
+        }
+        Ok(Self { header, arrays })
+    }
+
+    pub fn write(&self, path: &Path) -> Result<usize> {
+        let bytes = self.to_bytes()?;
+        write_atomic(path, &bytes)?;
+        Ok(bytes.len())
+    }
+
+    /// Read and check a checkpoint: whole, and written by this code version.
+    pub fn read(path: &Path) -> Result<Self> {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let c = Self::from_bytes(&bytes)
+            .with_context(|| format!("{} is not a usable checkpoint", path.display()))?;
+        let now = code_version();
+        ensure!(
+            c.header.code_version == now,
+            "{} was written by code version {}, this is {now}: a resumed run would not match \
+             an uninterrupted one (rerun with --force to start again)",
+            path.display(),
+            c.header.code_version
+        );
+        Ok(c)
+    }
+}
+
+struct Cursor<'a> {
+    b: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Cursor<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8]> {
+        let end = self.at.checked_add(n).filter(|&e| e <= self.b.len());
+        let end = end.context("checkpoint ends early")?;
+        let s = &self.b[self.at..end];
+        self.at = end;
+        Ok(s)
+    }
+    fn u64(&mut self) -> Result<u64> {
+        Ok(u64::from_le_bytes(self.take(8)?.try_into()?))
+    }
+    fn u32(&mut self) -> Result<u32> {
+        Ok(u32::from_le_bytes(self.take(4)?.try_into()?))
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct SphScalars {
+    t: f64,
+    step: u64,
+    dt_next: f64,
+    reordered_at: Option<u64>,
+    counters: Counters,
+}
+
+fn flat<const D: usize>(v: &[Vector<D>]) -> Vec<f64> {
+    v.iter().flat_map(|x| x.iter().copied()).collect()
+}
+
+fn unflat<const D: usize>(v: &[f64], name: &str) -> Result<Vec<Vector<D>>> {
+    ensure!(v.len().is_multiple_of(D), "array '{name}' does not hold {D}-vectors");
+    Ok(v.chunks_exact(D)
+        .map(Vector::<D>::from_column_slice)
+        .collect())
+}
+
+/// Put an SPH simulation's state into `c`.
+pub fn save_sph<const D: usize>(c: &mut Checkpoint, sim: &Simulation<D>) -> Result<()> {
+    let s = sim.state();
+    c.header.scalars = serde_json::to_value(SphScalars {
+        t: s.t,
+        step: s.step,
+        dt_next: s.dt_next,
+        reordered_at: s.reordered_at,
+        counters: s.counters,
+    })?;
+    c.put_f64("x", flat(&s.x));
+    c.put_f64("v", flat(&s.v));
+    c.put_f64("a", flat(&s.a));
+    for (name, v) in [
+        ("u", s.u),
+        ("m", s.m),
+        ("h", s.h),
+        ("dudt", s.dudt),
+        ("rho", s.rho),
+        ("p", s.p),
+    ] {
+        c.put_f64(name, v);
+    }
+    c.put_u32("tag", s.tag);
+    c.put_u32("id", s.id);
+    Ok(())
+}
+
+/// Restore an SPH simulation built from the same scene and configuration from `c`.
+pub fn load_sph<const D: usize>(c: &mut Checkpoint, sim: &mut Simulation<D>) -> Result<()> {
+    let sc: SphScalars = serde_json::from_value(c.header.scalars.clone())
+        .context("checkpoint scalars are not those of an SPH run")?;
+    let vecs = |c: &mut Checkpoint, name: &str| -> Result<Vec<Vector<D>>> {
+        unflat(&c.take_f64(name)?, name)
+    };
+    let state = SimState {
+        t: sc.t,
+        step: sc.step,
+        dt_next: sc.dt_next,
+        reordered_at: sc.reordered_at,
+        counters: sc.counters,
+        x: vecs(c, "x")?,
+        v: vecs(c, "v")?,
+        a: vecs(c, "a")?,
+        u: c.take_f64("u")?,
+        m: c.take_f64("m")?,
+        h: c.take_f64("h")?,
+        dudt: c.take_f64("dudt")?,
+        rho: c.take_f64("rho")?,
+        p: c.take_f64("p")?,
+        tag: c.take_u32("tag")?,
+        id: c.take_u32("id")?,
+    };
+    sim.restore(state)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header() -> Header {
+        Header {
+            code_version: "v".into(),
+            crate_version: "0".into(),
+            solver: "sph".into(),
+            spec: serde_json::from_value(serde_json::json!({
+                "problem": "sod", "scheme": "ssph", "gradient": "std", "limiter": null,
+                "kernel": "quintic", "neighbours": 7.0, "n": 100, "t_end": 0.2,
+                "dimension": 1
+            }))
+            .unwrap(),
+            progress: Progress::default(),
+            scalars: serde_json::json!({"t": 0.1}),
+        }
+    }
+
+    #[test]
+    fn round_trip_and_corruption() {
+        let mut c = Checkpoint::new(header());
+        c.put_f64("a", vec![1.0, -0.0, f64::MIN_POSITIVE, 1e300]);
+        c.put_u32("b", vec![7, u32::MAX]);
+        let bytes = c.to_bytes().unwrap();
+        let mut back = Checkpoint::from_bytes(&bytes).unwrap();
+        assert_eq!(back.header, header());
+        let a = back.take_f64("a").unwrap();
+        assert_eq!(
+            a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            [1.0, -0.0, f64::MIN_POSITIVE, 1e300].map(f64::to_bits)
+        );
+        assert_eq!(back.take_u32("b").unwrap(), [7, u32::MAX]);
+        assert!(back.take_f64("b").is_err());
+        // every flipped byte and every truncation is refused
+        for k in [0, 20, bytes.len() / 2, bytes.len() - 9, bytes.len() - 1] {
+            let mut bad = bytes.clone();
+            bad[k] ^= 0x10;
+            assert!(Checkpoint::from_bytes(&bad).is_err(), "flip at {k}");
+        }
+        for len in [0, 10, bytes.len() / 2, bytes.len() - 1] {
+            assert!(
+                Checkpoint::from_bytes(&bytes[..len]).is_err(),
+                "cut at {len}"
+            );
+        }
+    }
+
+    #[test]
+    fn hash_sees_every_byte_and_the_length() {
+        let a = hash(b"0123456789");
+        assert_ne!(a, hash(b"0123456788"));
+        assert_ne!(hash(b"abc"), hash(b"abc\0"));
+        assert_eq!(a, hash(b"0123456789"));
+    }
+}

@@ -1,0 +1,835 @@
+//! Process-level tests of the built `xtask` binary: run directories, checkpoints and resume,
+//! matrix case identity, verify validation, and input checks (issue: records you can trust).
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_xtask"));
+    c.env_remove("RUST_BACKTRACE");
+    c
+}
+
+/// A fresh scratch directory for one test.
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sphbench-xt-{name}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str], cwd: &Path) -> Output {
+    bin().args(args).current_dir(cwd).output().unwrap()
+}
+
+fn code(o: &Output) -> i32 {
+    o.status.code().unwrap_or(-1)
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn record(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&fs::read_to_string(dir.join("run.json")).unwrap()).unwrap()
+}
+
+/// Bad input: exit 2 with one clear line, never a panic.
+fn assert_refused(o: &Output, needle: &str) {
+    let e = stderr(o);
+    assert_eq!(code(o), 2, "stderr: {e}");
+    assert!(e.contains(needle), "expected '{needle}' in: {e}");
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+/// The snapshot files in `dir/snapshots`, sorted.
+fn snapshot_files(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = fs::read_dir(dir.join("snapshots"))
+        .unwrap()
+        .map(|e| format!("snapshots/{}", e.unwrap().file_name().to_string_lossy()))
+        .collect();
+    v.sort();
+    v
+}
+
+fn listed_snapshots(dir: &Path) -> Vec<String> {
+    record(dir)["snapshots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap().to_string())
+        .collect()
+}
+
+fn last_snapshot(dir: &Path) -> Vec<u8> {
+    let list = listed_snapshots(dir);
+    fs::read(dir.join(list.last().unwrap())).unwrap()
+}
+
+#[test]
+fn an_occupied_run_directory_is_refused_without_force_and_replaced_whole_with_it() {
+    let d = scratch("occupied");
+    assert_eq!(
+        code(&run(&["run", "sod", "--n", "100", "--out", "D"], &d)),
+        0
+    );
+    let before = fs::read(d.join("D/run.json")).unwrap();
+    let o = run(&["run", "sod", "--n", "400", "--out", "D"], &d);
+    assert_refused(&o, "--force");
+    assert_eq!(fs::read(d.join("D/run.json")).unwrap(), before);
+    let o = run(
+        &[
+            "run", "sod", "--n", "400", "--t-end", "0.1", "--out", "D", "--force",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let rec = record(&d.join("D"));
+    assert_eq!(rec["spec"]["n"], 400);
+    // only the new run's files: every snapshot on disk is listed, and the reverse
+    assert_eq!(snapshot_files(&d.join("D")), listed_snapshots(&d.join("D")));
+    assert!(!d.join(".D.partial").exists());
+}
+
+#[test]
+fn an_interrupted_forced_rerun_leaves_the_earlier_run_whole_and_resumes() {
+    let d = scratch("rerun");
+    assert_eq!(
+        code(&run(&["run", "sod", "--n", "100", "--out", "D"], &d)),
+        0
+    );
+    let before = fs::read(d.join("D/run.json")).unwrap();
+    let o = run(
+        &[
+            "run",
+            "sod",
+            "--n",
+            "400",
+            "--out",
+            "D",
+            "--force",
+            "--interrupt-at-step",
+            "20",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 130, "{}", stderr(&o));
+    // the old run is untouched; the new one waits beside it
+    assert_eq!(fs::read(d.join("D/run.json")).unwrap(), before);
+    assert_eq!(snapshot_files(&d.join("D")), listed_snapshots(&d.join("D")));
+    let staged = record(&d.join(".D.partial"));
+    assert_eq!(staged["status"], "interrupted");
+    let o = run(&["run", "--resume", "D"], &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let rec = record(&d.join("D"));
+    assert_eq!(
+        (rec["status"].as_str(), rec["spec"]["n"].as_u64()),
+        (Some("ok"), Some(400))
+    );
+    assert_eq!(snapshot_files(&d.join("D")), listed_snapshots(&d.join("D")));
+    assert!(!d.join("D/checkpoint.bin").exists() && !d.join(".D.partial").exists());
+}
+
+#[test]
+fn snapshot_names_are_unique_and_sort_in_time_order() {
+    let d = scratch("names");
+    for (t_end, k) in [("0.00001", "4"), ("0.20001", "2")] {
+        let out = format!("D{t_end}");
+        let o = run(
+            &[
+                "run",
+                "sod",
+                "--n",
+                "100",
+                "--t-end",
+                t_end,
+                "--outputs",
+                k,
+                "--out",
+                &out,
+            ],
+            &d,
+        );
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        let dir = d.join(&out);
+        let listed = listed_snapshots(&dir);
+        let k: usize = k.parse().unwrap();
+        assert_eq!(listed.len(), k + 1, "{listed:?}");
+        assert_eq!(
+            snapshot_files(&dir),
+            listed,
+            "names collide or are out of order"
+        );
+        // the time in the name is the snapshot's time, in order
+        let times: Vec<f64> = listed
+            .iter()
+            .map(|n| {
+                n.split("-t")
+                    .nth(1)
+                    .unwrap()
+                    .trim_end_matches(".csv")
+                    .parse()
+                    .unwrap()
+            })
+            .collect();
+        assert!(times.windows(2).all(|w| w[0] < w[1]), "{times:?}");
+        assert_eq!(times[k], t_end.parse::<f64>().unwrap());
+    }
+}
+
+#[test]
+fn an_unwritable_output_directory_is_found_before_the_first_step() {
+    let d = scratch("unwritable");
+    fs::write(d.join("file"), b"x").unwrap();
+    // a run that would take hours: the check must come before it
+    let clock = Instant::now();
+    let o = run(
+        &[
+            "run", "gresho", "--n", "256", "--t-end", "100", "--out", "file/D",
+        ],
+        &d,
+    );
+    assert_refused(&o, "cannot write to --out");
+    assert!(clock.elapsed() < Duration::from_secs(60));
+    let o = run(&["run", "sod", "--n", "100", "--out", "file"], &d);
+    assert_refused(&o, "not a directory");
+}
+
+/// Start a 2D run, stop it with `signal` once it has written its first snapshot, and return
+/// the exit code.
+fn signalled_run(d: &Path, signal: &str, extra: &[&str]) -> i32 {
+    let mut args = vec![
+        "run",
+        "gresho",
+        "--n",
+        "32",
+        "--t-end",
+        "1",
+        "--threads",
+        "1",
+        "--out",
+        "G",
+    ];
+    args.extend_from_slice(extra);
+    let mut child = bin()
+        .args(&args)
+        .current_dir(d)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let first = d.join(".G.partial/snapshots/0000-t0.csv");
+    let clock = Instant::now();
+    while !first.exists() && clock.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let kill = Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    child.wait().unwrap().code().unwrap_or(-1)
+}
+
+#[test]
+fn sigint_and_sigterm_leave_an_interrupted_record_that_resumes_bit_for_bit() {
+    let d = scratch("signals");
+    let o = run(
+        &[
+            "run", "gresho", "--n", "32", "--t-end", "1", "--out", "whole",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    for (signal, status) in [("-INT", 130), ("-TERM", 143)] {
+        let _ = fs::remove_dir_all(d.join("G"));
+        assert_eq!(signalled_run(&d, signal, &[]), status, "{signal}");
+        let dir = d.join("G");
+        let rec = record(&dir);
+        assert_eq!(rec["status"], "interrupted", "{signal}");
+        let (t, step) = (
+            rec["t_reached"].as_f64().unwrap(),
+            rec["steps"].as_u64().unwrap(),
+        );
+        assert!(t > 0.0 && t < 1.0 && step > 0, "t {t}, step {step}");
+        assert!(rec["failure"].is_null());
+        assert_eq!(snapshot_files(&dir), listed_snapshots(&dir));
+        assert!(dir.join("checkpoint.bin").is_file());
+        // resumed with another thread count and periodic checkpoints
+        let o = run(
+            &[
+                "run",
+                "--resume",
+                "G",
+                "--threads",
+                "2",
+                "--checkpoint-every",
+                "0.0005",
+            ],
+            &d,
+        );
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        assert_eq!(record(&dir)["status"], "ok");
+        assert_eq!(
+            last_snapshot(&dir),
+            last_snapshot(&d.join("whole")),
+            "{signal}"
+        );
+        assert_eq!(record(&dir)["steps"], record(&d.join("whole"))["steps"]);
+    }
+}
+
+/// A step in 1 ..= max chosen afresh each time the tests run (max below the run's step
+/// count: an interrupt during the last step finishes the run).
+fn random_step(max: u64) -> u64 {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos() as u64;
+    1 + (nanos / 1000) % max
+}
+
+#[test]
+fn a_run_interrupted_at_a_random_step_resumes_bit_for_bit_in_1d_and_2d() {
+    let d = scratch("random-resume");
+    for (problem, n, scheme, extra, steps) in [
+        ("sod", "200", "gsph", vec!["--gradient", "i-ia"], 90),
+        ("123", "200", "disph", vec![], 400),
+        ("kh", "32", "ssph", vec!["--t-end", "0.2"], 35),
+        (
+            "square",
+            "16",
+            "gsph",
+            vec!["--t-end", "0.3", "--limiter", "superbee"],
+            25,
+        ),
+    ] {
+        let k = random_step(steps);
+        let mut base = vec!["run", problem, "--n", n, "--scheme", scheme];
+        base.extend(extra.iter().copied());
+        let whole = format!("{problem}-whole");
+        let cut = format!("{problem}-cut");
+        let mut a = base.clone();
+        a.extend(["--out", &whole]);
+        assert_eq!(code(&run(&a, &d)), 0);
+        let ks = k.to_string();
+        let mut b = base.clone();
+        b.extend(["--out", &cut, "--interrupt-at-step", &ks]);
+        let o = run(&b, &d);
+        assert_eq!(code(&o), 130, "{problem} step {k}: {}", stderr(&o));
+        assert_eq!(record(&d.join(&cut))["steps"].as_u64(), Some(k));
+        let o = run(&["run", "--resume", &cut], &d);
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        assert_eq!(
+            last_snapshot(&d.join(&cut)),
+            last_snapshot(&d.join(&whole)),
+            "{problem} interrupted at step {k}"
+        );
+        let (x, y) = (record(&d.join(&cut)), record(&d.join(&whole)));
+        assert_eq!(x["series"], y["series"]);
+        assert_eq!(x["metrics"], y["metrics"]);
+        assert_eq!(x["counters"], y["counters"]);
+    }
+}
+
+/// The header and arrays of a checkpoint, re-sealed with a valid checksum (the same hash as
+/// the writer: FNV-1a over 8-byte words, then the length).
+fn reseal(body: &[u8]) -> Vec<u8> {
+    let prime = 0x0000_0100_0000_01b3u64;
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut chunks = body.chunks_exact(8);
+    for c in &mut chunks {
+        h = (h ^ u64::from_le_bytes(c.try_into().unwrap())).wrapping_mul(prime);
+    }
+    let mut tail = [0u8; 8];
+    tail[..chunks.remainder().len()].copy_from_slice(chunks.remainder());
+    h = (h ^ u64::from_le_bytes(tail)).wrapping_mul(prime);
+    h = (h ^ body.len() as u64).wrapping_mul(prime);
+    let mut out = body.to_vec();
+    out.extend_from_slice(&h.to_le_bytes());
+    out
+}
+
+#[test]
+fn corrupt_checkpoints_and_those_of_another_code_version_are_refused() {
+    let d = scratch("bad-checkpoint");
+    let o = run(
+        &[
+            "run",
+            "sod",
+            "--n",
+            "100",
+            "--out",
+            "C",
+            "--interrupt-at-step",
+            "10",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 130);
+    let path = d.join("C/checkpoint.bin");
+    let good = fs::read(&path).unwrap();
+    let mut bad = good.clone();
+    let mid = bad.len() / 2;
+    bad[mid] ^= 1;
+    fs::write(&path, &bad).unwrap();
+    assert_refused(&run(&["run", "--resume", "C"], &d), "corrupt");
+    fs::write(&path, &good[..good.len() - 100]).unwrap();
+    assert_refused(&run(&["run", "--resume", "C"], &d), "corrupt");
+    // another version: the header names a different code version, checksum intact
+    let text = String::from_utf8_lossy(&good).into_owned();
+    let at = text.find("\"code_version\":\"").unwrap() + "\"code_version\":\"".len();
+    let mut other = good[..good.len() - 8].to_vec();
+    other[at] = if other[at] == b'0' { b'1' } else { b'0' };
+    fs::write(&path, reseal(&other)).unwrap();
+    assert_refused(&run(&["run", "--resume", "C"], &d), "code version");
+    // refusals leave the run directory as it was
+    assert!(d.join("C/run.json").is_file() && !d.join(".C.partial").exists());
+    fs::write(&path, &good).unwrap();
+    assert_eq!(code(&run(&["run", "--resume", "C"], &d)), 0);
+}
+
+fn results_ids(out: &Path) -> Vec<String> {
+    let mut r = csv::Reader::from_path(out.join("results.csv")).unwrap();
+    let col = r.headers().unwrap().iter().position(|h| h == "id").unwrap();
+    r.records().map(|x| x.unwrap()[col].to_string()).collect()
+}
+
+#[test]
+fn a_matrix_case_is_done_only_with_the_same_full_spec() {
+    let d = scratch("matrix-spec");
+    // a t = 0.01 run where the full case belongs
+    let o = run(
+        &[
+            "run",
+            "sod",
+            "--n",
+            "100",
+            "--t-end",
+            "0.01",
+            "--out",
+            "M/sod-ssph-std-n100",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 0);
+    let m = [
+        "matrix",
+        "--problems",
+        "sod",
+        "--schemes",
+        "ssph",
+        "--gradients",
+        "std",
+        "--n",
+        "100",
+        "--out",
+        "M",
+    ];
+    let o = run(&m, &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(!stderr(&o).contains("skipped (done)"), "{}", stderr(&o));
+    assert_eq!(record(&d.join("M/sod-ssph-std-n100"))["spec"]["t_end"], 0.2);
+    // now it is done
+    let o = run(&m, &d);
+    assert!(stderr(&o).contains("skipped (done)"), "{}", stderr(&o));
+}
+
+#[test]
+fn results_hold_every_case_in_the_directory() {
+    let d = scratch("matrix-results");
+    let base = [
+        "matrix",
+        "--problems",
+        "sod",
+        "--gradients",
+        "std",
+        "--n",
+        "100",
+        "--out",
+        "M",
+    ];
+    let mut a = base.to_vec();
+    a.extend(["--schemes", "ssph"]);
+    assert_eq!(code(&run(&a, &d)), 0);
+    let mut b = base.to_vec();
+    b.extend(["--schemes", "disph"]);
+    assert_eq!(code(&run(&b, &d)), 0);
+    let ids = results_ids(&d.join("M"));
+    assert!(ids.contains(&"sod-ssph-std-n100".to_string()), "{ids:?}");
+    assert!(ids.contains(&"sod-disph-std-n100".to_string()), "{ids:?}");
+}
+
+#[test]
+fn a_forced_matrix_keeps_the_previous_record_until_the_new_run_finishes() {
+    let d = scratch("matrix-force");
+    let m = [
+        "matrix",
+        "--problems",
+        "sod",
+        "--schemes",
+        "ssph",
+        "--gradients",
+        "std",
+        "--n",
+        "200",
+        "--out",
+        "M",
+    ];
+    assert_eq!(code(&run(&m, &d)), 0);
+    let case = d.join("M/sod-ssph-std-n200");
+    let before = fs::read(case.join("run.json")).unwrap();
+    let mut forced = m.to_vec();
+    forced.extend(["--force", "--interrupt-at-step", "30"]);
+    let o = run(&forced, &d);
+    assert_eq!(code(&o), 130, "{}", stderr(&o));
+    assert_eq!(fs::read(case.join("run.json")).unwrap(), before);
+    // forced again: the interrupted rerun continues from its checkpoint
+    let mut again = m.to_vec();
+    again.push("--force");
+    let o = run(&again, &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(stderr(&o).contains("(resumed)"), "{}", stderr(&o));
+    assert_eq!(record(&case)["status"], "ok");
+}
+
+#[test]
+fn an_interrupted_matrix_case_resumes_from_its_checkpoint() {
+    let d = scratch("matrix-resume");
+    let m = [
+        "matrix",
+        "--problems",
+        "123",
+        "--schemes",
+        "gsph",
+        "--gradients",
+        "i-ia",
+        "--limiters",
+        "van-leer",
+        "--n",
+        "200",
+        "--out",
+        "M",
+    ];
+    let mut cut = m.to_vec();
+    cut.extend(["--interrupt-at-step", "40"]);
+    let o = run(&cut, &d);
+    assert_eq!(code(&o), 130, "{}", stderr(&o));
+    let case = d.join("M/123-gsph-i-ia-van-leer-n200");
+    assert_eq!(record(&case)["status"], "interrupted");
+    let o = run(&m, &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(stderr(&o).contains("(resumed)"), "{}", stderr(&o));
+    let o = run(
+        &[
+            "run",
+            "123",
+            "--scheme",
+            "gsph",
+            "--gradient",
+            "i-ia",
+            "--n",
+            "200",
+            "--out",
+            "W",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 0);
+    assert_eq!(last_snapshot(&case), last_snapshot(&d.join("W")));
+}
+
+#[test]
+fn a_case_that_cannot_be_recorded_is_an_error_and_the_matrix_goes_on() {
+    let d = scratch("matrix-error");
+    fs::create_dir_all(d.join("M")).unwrap();
+    fs::write(
+        d.join("M/sod-ssph-std-n100"),
+        b"a file where a case directory belongs",
+    )
+    .unwrap();
+    let o = run(
+        &[
+            "matrix",
+            "--problems",
+            "sod",
+            "--schemes",
+            "ssph,disph",
+            "--gradients",
+            "std",
+            "--n",
+            "100",
+            "--out",
+            "M",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 1, "{}", stderr(&o));
+    assert!(stderr(&o).contains("could not run"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("panicked"));
+    assert_eq!(record(&d.join("M/sod-disph-std-n100"))["status"], "ok");
+    let ids = results_ids(&d.join("M"));
+    assert!(ids.contains(&"sod-ssph-std-n100".to_string()), "{ids:?}");
+}
+
+#[test]
+fn a_case_locked_by_a_live_process_is_not_run_twice() {
+    let d = scratch("matrix-lock");
+    fs::create_dir_all(d.join("M")).unwrap();
+    let host = fs::read_to_string("/proc/sys/kernel/hostname").unwrap();
+    // this test process is alive: its lock stands
+    fs::write(
+        d.join("M/.sod-ssph-std-n100.lock"),
+        format!("{} {}\n", std::process::id(), host.trim()),
+    )
+    .unwrap();
+    let o = run(
+        &[
+            "matrix",
+            "--problems",
+            "sod",
+            "--schemes",
+            "ssph",
+            "--gradients",
+            "std",
+            "--n",
+            "100",
+            "--out",
+            "M",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(stderr(&o).contains("running in process"), "{}", stderr(&o));
+    assert!(!d.join("M/sod-ssph-std-n100").exists());
+}
+
+fn bounds_file(d: &Path, claim_problem: &str, metric: &str, max: &str) -> PathBuf {
+    let text = format!(
+        r#"{{"about": "test", "cases": [
+            {{"problem": "sod", "scheme": "ssph", "gradient": "std", "n": 100, "quick": true,
+              "max": {max}, "rationale": "test"}}],
+          "claims": [
+            {{"problem": "{claim_problem}", "scheme": "ssph", "gradient": "std", "metric": "{metric}",
+              "n_low": 100, "n_high": 200, "max_ratio": 0.8, "quick": true, "rationale": "test"}}]}}"#
+    );
+    let p = d.join(format!("bounds-{claim_problem}-{metric}.json"));
+    fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn verify_refuses_unknown_names_and_empty_bounds_before_running_anything() {
+    let d = scratch("verify");
+    for (problem, metric, max, needle) in [
+        (
+            "sdo",
+            "l1_rho",
+            r#"{"l1_rho": 1.0}"#,
+            "unknown problem 'sdo'",
+        ),
+        (
+            "sod",
+            "l1_rhoo",
+            r#"{"l1_rho": 1.0}"#,
+            "no metric 'l1_rhoo'",
+        ),
+        ("sod", "l1_rho", r#"{}"#, "no bound"),
+        ("sod", "l1_rho", r#"{"l1_pp": 1.0}"#, "no metric 'l1_pp'"),
+    ] {
+        let b = bounds_file(&d, problem, metric, max);
+        let o = run(&["verify", "--quick", "--bounds", b.to_str().unwrap()], &d);
+        assert_refused(&o, needle);
+        assert!(!stdout(&o).contains("sod-ssph"), "ran before validating");
+    }
+    // a valid file: the claim's cases run although only one is listed
+    let b = bounds_file(&d, "sod", "l1_rho", r#"{"l1_rho": 1.0}"#);
+    let o = run(&["verify", "--quick", "--bounds", b.to_str().unwrap()], &d);
+    assert_eq!(code(&o), 0, "{}{}", stdout(&o), stderr(&o));
+    assert!(stdout(&o).contains("sod-ssph-std-n200"), "{}", stdout(&o));
+    assert!(stdout(&o).contains("claim: sod ssph std"), "{}", stdout(&o));
+}
+
+#[test]
+fn inputs_are_checked_with_messages_that_name_the_flag() {
+    let d = scratch("inputs");
+    let cases: [(&[&str], &str); 10] = [
+        (&["run", "sod", "--n", "1000000000", "--out", "D"], "memory"),
+        (
+            &[
+                "exact",
+                "riemann",
+                "--left",
+                "1,0,1",
+                "--right",
+                "0.125,0,0.1",
+                "--t",
+                "0.2",
+                "--x0",
+                "NaN",
+            ],
+            "--x0",
+        ),
+        (
+            &[
+                "exact", "riemann", "--left", "1,0,NaN", "--right", "1,0,1", "--t", "0.1",
+            ],
+            "--left",
+        ),
+        (&["run", "sod", "--t-end", "-1", "--out", "D"], "--t-end"),
+        (
+            &["run", "sod", "--outputs", "-0", "--out", "D"],
+            "--outputs",
+        ),
+        (
+            &["run", "sod", "--threads", "-2", "--out", "D"],
+            "--threads",
+        ),
+        (
+            &["run", "sod", "--kappa-max", "10", "--out", "D"],
+            "--kappa-max",
+        ),
+        (
+            &[
+                "run",
+                "sod",
+                "--gradient",
+                "i-ia",
+                "--kappa-max",
+                "0.5",
+                "--out",
+                "D",
+            ],
+            "--kappa-max",
+        ),
+        (
+            &["run", "sod", "--neighbours", "3", "--out", "D"],
+            "--neighbours",
+        ),
+        (&["matrix", "--jobs", "-1"], "--jobs"),
+    ];
+    for (args, needle) in cases {
+        let o = run(args, &d);
+        assert_refused(&o, needle);
+        assert!(
+            !stderr(&o).contains("unexpected argument"),
+            "{}",
+            stderr(&o)
+        );
+    }
+    // nothing was left behind by the refused runs
+    assert!(!d.join("D").exists() && !d.join(".D.partial").exists());
+}
+
+#[test]
+fn too_many_threads_warn_and_the_per_core_figure_uses_the_cores_there_are() {
+    let d = scratch("threads");
+    let o = run(
+        &["run", "sod", "--n", "100", "--threads", "64", "--out", "D"],
+        &d,
+    );
+    assert_eq!(code(&o), 0);
+    assert!(
+        stderr(&o).contains("warning: --threads 64"),
+        "{}",
+        stderr(&o)
+    );
+    let rec = record(&d.join("D"));
+    let cores = std::thread::available_parallelism().unwrap().get() as u64;
+    assert_eq!(rec["cores_used"].as_u64(), Some(cores.min(64)));
+    let per_core = rec["particle_updates_per_second_per_core"]
+        .as_f64()
+        .unwrap();
+    let total = rec["particles"].as_f64().unwrap() * rec["steps"].as_f64().unwrap()
+        / rec["wall_seconds"].as_f64().unwrap();
+    assert!((per_core * cores as f64 / total - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn paths_and_the_recorded_commit_do_not_depend_on_the_working_directory() {
+    let d = scratch("paths");
+    // another git repository as the working directory
+    let git = |args: &[&str]| {
+        Command::new("git")
+            .args(args)
+            .current_dir(&d)
+            .output()
+            .unwrap()
+    };
+    git(&["init", "-q"]);
+    git(&[
+        "-c",
+        "user.name=t",
+        "-c",
+        "user.email=t@t",
+        "commit",
+        "-q",
+        "--allow-empty",
+        "-m",
+        "x",
+    ]);
+    let theirs = String::from_utf8(git(&["rev-parse", "HEAD"]).stdout).unwrap();
+    let o = run(&["verify", "--check"], &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert_eq!(
+        code(&run(&["run", "sod", "--n", "100", "--out", "D"], &d)),
+        0
+    );
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let ours = Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .current_dir(root)
+        .output()
+        .unwrap();
+    let ours = String::from_utf8(ours.stdout).unwrap();
+    let recorded = record(&d.join("D"))["git_commit"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(recorded.starts_with(ours.trim()), "{recorded} vs {ours}");
+    assert!(!recorded.starts_with(theirs.trim()));
+}
+
+#[test]
+fn a_numerical_failure_is_one_line_on_stderr_and_a_record() {
+    let d = scratch("failure");
+    // 123 with j-IA GSPH is one of the study's known failures
+    let o = run(
+        &[
+            "run",
+            "123",
+            "--scheme",
+            "gsph",
+            "--gradient",
+            "j-ia",
+            "--n",
+            "200",
+            "--out",
+            "F",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 1);
+    let e = stderr(&o);
+    let lines: Vec<&str> = e
+        .lines()
+        .filter(|l| l.contains("numerical failure"))
+        .collect();
+    assert_eq!(lines.len(), 1, "{e}");
+    assert!(lines[0].contains("step") && lines[0].contains("t = "));
+    let rec = record(&d.join("F"));
+    assert_eq!(rec["status"], "failed");
+    assert!(
+        rec["failure"]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("internal energy")
+    );
+}
