@@ -454,8 +454,16 @@ fn run_dim<const D: usize>(
             },
             scalars: serde_json::Value::Null,
         });
+        let clock = Instant::now();
         checkpoint::save_sph(&mut c, sim)?;
-        c.write(&d.staging.join(CHECKPOINT))?;
+        let bytes = c.write(&d.staging.join(CHECKPOINT))?;
+        eprintln!(
+            "checkpoint at step {} (t = {}): {:.1} MB in {:.3} s",
+            sim.steps(),
+            sim.time(),
+            bytes as f64 / 1e6,
+            clock.elapsed().as_secs_f64()
+        );
         Ok(())
     };
     while done.next_stop < stops.len() {
