@@ -9,18 +9,22 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod config;
-pub mod diagnostics;
-pub mod domain;
 pub mod gradient;
+// `integrate::cross3` lost its only caller when `Totals` moved to `hydro`; it goes with the
+// `Scheme` move that leaves `integrate` the leap-frog driver only.
+#[allow(dead_code)]
 pub mod integrate;
 pub mod kernel;
 pub mod limiter;
 pub mod neighbours;
+mod neutral;
 pub mod particles;
-pub mod riemann;
 pub mod rng;
 pub mod scheme;
 pub mod smoothing;
+
+// Solver-neutral types live in `hydro` (shared with the mesh solver) and keep their `sph` paths.
+pub use hydro::{diagnostics, domain, riemann};
 
 pub use config::{ConfigError, GradientKind, KernelKind, LimiterKind, SchemeKind, SolverConfig};
 pub use diagnostics::Totals;

@@ -1,6 +1,9 @@
-//! Particle state handed to the solver, and the solver-neutral snapshot it hands back.
+//! Particle state handed to the solver, and (re-exported from `hydro`) the solver-neutral
+//! snapshot it hands back.
 
 use crate::domain::Vector;
+
+pub use hydro::Snapshot;
 
 /// Initial particle state (structure of arrays).
 #[derive(Clone, Debug, Default)]
@@ -73,31 +76,5 @@ impl<const D: usize> Particles<D> {
             }
         }
         Ok(())
-    }
-}
-
-/// Fields at one time, one entry per particle (or mesh cell), in a stable order.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Snapshot<const D: usize> {
-    pub t: f64,
-    pub x: Vec<Vector<D>>,
-    pub v: Vec<Vector<D>>,
-    /// Mass (particles) or cell mass (mesh).
-    pub m: Vec<f64>,
-    pub rho: Vec<f64>,
-    pub p: Vec<f64>,
-    pub u: Vec<f64>,
-    /// Smoothing length (particles) or cell size (mesh).
-    pub h: Vec<f64>,
-    pub tag: Vec<u32>,
-}
-
-impl<const D: usize> Snapshot<D> {
-    pub fn len(&self) -> usize {
-        self.x.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
     }
 }

@@ -1,7 +1,6 @@
 //! Conserved totals: mass, momentum, angular momentum, energy.
 
 use crate::domain::Vector;
-use crate::integrate::cross3;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Totals {
@@ -34,4 +33,15 @@ impl Totals {
         t.energy = t.kinetic + t.internal;
         t
     }
+}
+
+/// Cross product with the vectors embedded in 3D (1D and 2D pad with zeros).
+#[inline(always)]
+pub fn cross3<const D: usize>(a: &Vector<D>, b: &Vector<D>) -> Vector<3> {
+    let e = |v: &Vector<D>, k: usize| if k < D { v[k] } else { 0.0 };
+    Vector::<3>::new(
+        e(a, 1) * e(b, 2) - e(a, 2) * e(b, 1),
+        e(a, 2) * e(b, 0) - e(a, 0) * e(b, 2),
+        e(a, 0) * e(b, 1) - e(a, 1) * e(b, 0),
+    )
 }

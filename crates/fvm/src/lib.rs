@@ -1,0 +1,1 @@
+//! Reference finite-volume mesh solver (work in progress).
