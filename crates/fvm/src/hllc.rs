@@ -2,7 +2,35 @@
 //! Toro's pressure-based wave-speed estimates (Toro 2009 §10.5.2), and the MUSCL face states
 //! (primitive variables, minmod slopes) that feed it. `docs/fvm.md`.
 
+use hydro::Vector;
+
 use crate::state::{Cons, Prim};
+
+/// Constants of the ideal-gas law used in the hot loops.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gas {
+    pub gamma: f64,
+    /// 1 / (gamma - 1).
+    pub inv_g1: f64,
+    /// (gamma + 1) / (2 gamma).
+    pub shock: f64,
+}
+
+impl Gas {
+    pub fn new(gamma: f64) -> Self {
+        Self {
+            gamma,
+            inv_g1: 1.0 / (gamma - 1.0),
+            shock: (gamma + 1.0) / (2.0 * gamma),
+        }
+    }
+
+    /// Total energy density p / (gamma - 1) + rho |v|^2 / 2.
+    #[inline(always)]
+    pub fn energy<const D: usize>(&self, w: &Prim<D>) -> f64 {
+        w.p * self.inv_g1 + 0.5 * w.rho * w.v.norm_squared()
+    }
+}
 
 /// Wave-speed estimates S_L, S_R of the HLL family for a face normal to `dir`.
 ///
@@ -18,13 +46,13 @@ pub fn wave_speeds<const D: usize>(
     c_l: f64,
     c_r: f64,
     dir: usize,
-    gamma: f64,
+    gas: &Gas,
 ) -> (f64, f64) {
     let (ul, ur) = (l.v[dir], r.v[dir]);
     let rho_bar = 0.5 * (l.rho + r.rho);
     let c_bar = 0.5 * (c_l + c_r);
     let p_star = (0.5 * (l.p + r.p) - 0.5 * (ur - ul) * rho_bar * c_bar).max(0.0);
-    let k = (gamma + 1.0) / (2.0 * gamma);
+    let k = gas.shock;
     let q = |pk: f64| {
         if p_star <= pk {
             1.0
@@ -38,15 +66,15 @@ pub fn wave_speeds<const D: usize>(
 /// HLLC flux through a face normal to axis `dir` between the left state `l` and the right
 /// state `r` (both with positive density and pressure).
 #[inline(always)]
-pub fn hllc<const D: usize>(l: &Prim<D>, r: &Prim<D>, dir: usize, gamma: f64) -> Cons<D> {
-    let c_l = l.sound_speed(gamma);
-    let c_r = r.sound_speed(gamma);
-    let (s_l, s_r) = wave_speeds(l, r, c_l, c_r, dir, gamma);
+pub fn hllc<const D: usize>(l: &Prim<D>, r: &Prim<D>, dir: usize, gas: &Gas) -> Cons<D> {
+    let c_l = l.sound_speed(gas.gamma);
+    let c_r = r.sound_speed(gas.gamma);
+    let (s_l, s_r) = wave_speeds(l, r, c_l, c_r, dir, gas);
     if s_l >= 0.0 {
-        return l.flux(l.energy(gamma), dir);
+        return l.flux(gas.energy(l), dir);
     }
     if s_r <= 0.0 {
-        return r.flux(r.energy(gamma), dir);
+        return r.flux(gas.energy(r), dir);
     }
     let (ul, ur) = (l.v[dir], r.v[dir]);
     // a_K = S_K - u_K: the mass flux through the K wave per unit density
@@ -57,7 +85,7 @@ pub fn hllc<const D: usize>(l: &Prim<D>, r: &Prim<D>, dir: usize, gamma: f64) ->
     } else {
         (r, s_r, a_r)
     };
-    star_flux(w, w.energy(gamma), s_k, a_k, s_star, dir)
+    star_flux(w, gas.energy(w), s_k, a_k, s_star, dir)
 }
 
 /// `F*_K = F_K + S_K (U*_K - U_K)` with
@@ -103,21 +131,17 @@ impl<const D: usize> Prim<D> {
 /// `minmod(-a, -b) = -minmod(a, b)`, `minmod(a, b) = minmod(b, a)`, bitwise.
 #[inline(always)]
 pub fn minmod(a: f64, b: f64) -> f64 {
-    if a > 0.0 && b > 0.0 {
-        a.min(b)
-    } else if a < 0.0 && b < 0.0 {
-        a.max(b)
-    } else {
-        0.0
-    }
+    // branch-free: the slopes' signs vary from face to face
+    let m = a.abs().min(b.abs()).copysign(a);
+    if (a > 0.0) == (b > 0.0) { m } else { 0.0 }
 }
 
 /// Half the limited slope of cell `c` from its neighbours `m` (below) and `p` (above).
 #[inline(always)]
-fn half_slope<const D: usize>(m: &Prim<D>, c: &Prim<D>, p: &Prim<D>) -> Prim<D> {
+pub(crate) fn half_slope<const D: usize>(m: &Prim<D>, c: &Prim<D>, p: &Prim<D>) -> Prim<D> {
     Prim {
         rho: 0.5 * minmod(c.rho - m.rho, p.rho - c.rho),
-        v: c.v.zip_zip_map(&m.v, &p.v, |c, m, p| 0.5 * minmod(c - m, p - c)),
+        v: Vector::<D>::from_fn(|k, _| 0.5 * minmod(c.v[k] - m.v[k], p.v[k] - c.v[k])),
         p: 0.5 * minmod(c.p - m.p, p.p - c.p),
     }
 }
@@ -134,10 +158,21 @@ pub fn face_flux<const D: usize>(
     r: &Prim<D>,
     rr: &Prim<D>,
     dir: usize,
-    gamma: f64,
+    gas: &Gas,
 ) -> (Cons<D>, bool) {
-    let dl = half_slope(ll, l, r);
-    let dr = half_slope(l, r, rr);
+    face_flux_sloped(l, &half_slope(ll, l, r), r, &half_slope(l, r, rr), dir, gas)
+}
+
+/// [`face_flux`] with the half slopes `dl`, `dr` of the two cells given.
+#[inline(always)]
+pub(crate) fn face_flux_sloped<const D: usize>(
+    l: &Prim<D>,
+    dl: &Prim<D>,
+    r: &Prim<D>,
+    dr: &Prim<D>,
+    dir: usize,
+    gas: &Gas,
+) -> (Cons<D>, bool) {
     let ql = Prim {
         rho: l.rho + dl.rho,
         v: l.v + dl.v,
@@ -148,17 +183,15 @@ pub fn face_flux<const D: usize>(
         v: r.v - dr.v,
         p: r.p - dr.p,
     };
-    if ql.rho > 0.0 && ql.p > 0.0 && qr.rho > 0.0 && qr.p > 0.0 {
-        (hllc(&ql, &qr, dir, gamma), false)
-    } else {
-        (hllc(l, r, dir, gamma), true)
-    }
+    // one inlined HLLC for both outcomes
+    let fell = !(ql.rho > 0.0 && ql.p > 0.0 && qr.rho > 0.0 && qr.p > 0.0);
+    let (a, b) = if fell { (*l, *r) } else { (ql, qr) };
+    (hllc(&a, &b, dir, gas), fell)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hydro::Vector;
 
     #[test]
     fn minmod_is_odd_and_symmetric() {
@@ -169,14 +202,15 @@ mod tests {
         assert_eq!(minmod(1.0, 2.0), 1.0);
         assert_eq!(minmod(-3.0, -2.0), -2.0);
         assert_eq!(minmod(1.0, -2.0), 0.0);
+        assert_eq!(minmod(0.0, -2.0), 0.0);
     }
 
     #[test]
     fn wave_speeds_bracket_the_exact_ones_for_sod() {
-        let g = 1.4;
+        let g = Gas::new(1.4);
         let l = Prim::new(1.0, Vector::<1>::new(0.0), 1.0);
         let r = Prim::new(0.125, Vector::<1>::new(0.0), 0.1);
-        let (sl, sr) = wave_speeds(&l, &r, l.sound_speed(g), r.sound_speed(g), 0, g);
+        let (sl, sr) = wave_speeds(&l, &r, l.sound_speed(1.4), r.sound_speed(1.4), 0, &g);
         // exact: rarefaction head at -c_L = -1.1832, shock at 1.7522
         assert!((sl + 1.1832159566).abs() < 1e-9, "{sl}");
         // PVRS over-estimates p* (0.55 against 0.303), so S_R = 2.33 lies above the shock

@@ -20,4 +20,5 @@ pub mod state;
 
 pub use hydro::{Domain, Element, Failure, FailureReason, Snapshot, Status, Totals, Vector};
 pub use mesh::{Config, ConfigError, Counters, Mesh};
+pub use hllc::Gas;
 pub use state::{Cons, Prim};

@@ -15,7 +15,7 @@ use rayon::prelude::*;
 
 use hydro::{Domain, Element, Failure, FailureReason, Snapshot, Status, Totals, Vector};
 
-use crate::hllc::{face_flux, hllc};
+use crate::hllc::{Gas, face_flux_sloped, half_slope, hllc};
 use crate::state::{Cons, Prim};
 
 /// Mesh solver settings.
@@ -139,6 +139,8 @@ pub struct Mesh<const D: usize> {
     w1: Vec<Prim<D>>,
     /// Flux through the lower face of each cell, one array per axis.
     flux: [Vec<Cons<D>>; D],
+    /// Half slopes along one axis (scratch of the flux passes beyond axis 0).
+    slope: Vec<Prim<D>>,
     tag: Vec<u32>,
     t: f64,
     step: u64,
@@ -225,6 +227,7 @@ impl<const D: usize> Mesh<D> {
             w0: Vec::new(),
             w1: vec![Prim::new(0.0, Vector::<D>::zeros(), 0.0); len],
             flux: std::array::from_fn(|_| vec![Cons::zero(); len]),
+            slope: vec![Prim::new(0.0, Vector::<D>::zeros(), 0.0); if D > 1 { len } else { 0 }],
             tag: Vec::new(),
             t: 0.0,
             step: 0,
@@ -403,27 +406,27 @@ impl<const D: usize> Mesh<D> {
     fn rk2(&mut self, dt: f64) -> Result<(), FailureReason> {
         let pool = self.pool.clone();
         let mut body = || -> Result<f64, FailureReason> {
-            let (g, gamma, inv_dx) = (self.grid, self.gamma, self.inv_dx);
-            let mut fallback = flux_passes(&g, &self.w0, &mut self.flux, gamma);
+            let (g, gamma, inv_dx) = (self.grid, Gas::new(self.gamma), self.inv_dx);
+            let mut fallback = flux_passes(&g, &self.w0, &mut self.flux, &mut self.slope, &gamma);
             gather(
                 &g,
                 &self.flux,
                 inv_dx,
                 dt,
-                gamma,
+                &gamma,
                 &self.u0,
                 &mut self.u1,
                 Some(&self.w0),
                 &mut self.w1,
                 false,
             )?;
-            fallback += flux_passes(&g, &self.w1, &mut self.flux, gamma);
+            fallback += flux_passes(&g, &self.w1, &mut self.flux, &mut self.slope, &gamma);
             let signal = gather(
                 &g,
                 &self.flux,
                 inv_dx,
                 dt,
-                gamma,
+                &gamma,
                 &self.u0,
                 &mut self.u1,
                 None,
@@ -534,28 +537,46 @@ fn flux_passes<const D: usize>(
     g: &Grid<D>,
     w: &[Prim<D>],
     flux: &mut [Vec<Cons<D>>; D],
-    gamma: f64,
+    slope: &mut [Prim<D>],
+    gamma: &Gas,
 ) -> u64 {
     let mut fallback = 0;
     for (d, f) in flux.iter_mut().enumerate() {
         fallback += match d {
-            0 => flux_pass::<D, 0>(g, w, f, gamma),
-            1 => flux_pass::<D, 1>(g, w, f, gamma),
-            2 => flux_pass::<D, 2>(g, w, f, gamma),
+            0 => flux_pass::<D, 0>(g, w, f, slope, gamma),
+            1 => flux_pass::<D, 1>(g, w, f, slope, gamma),
+            2 => flux_pass::<D, 2>(g, w, f, slope, gamma),
             _ => unreachable!("at most three dimensions"),
         };
     }
     fallback
 }
 
-/// Flux through the lower face of every cell along axis `DIR`.
+/// Flux through the lower face of every cell along axis `DIR`; `slope` is scratch space.
 fn flux_pass<const D: usize, const DIR: usize>(
     g: &Grid<D>,
     w: &[Prim<D>],
     out: &mut [Cons<D>],
-    gamma: f64,
+    slope: &mut [Prim<D>],
+    gamma: &Gas,
 ) -> u64 {
     let chunk = g.chunk;
+    if DIR > 0 {
+        slope
+            .par_chunks_mut(chunk)
+            .with_min_len((4096 / chunk).max(1))
+            .enumerate()
+            .for_each(|(k, out)| {
+                let c0 = k * chunk;
+                let len = out.len();
+                let (m1, p1) = (g.moved(c0, DIR, -1), g.moved(c0, DIR, 1));
+                let (wm1, w0, wp1) = (&w[m1..m1 + len], &w[c0..c0 + len], &w[p1..p1 + len]);
+                for (j, o) in out.iter_mut().enumerate() {
+                    *o = half_slope(&wm1[j], &w0[j], &wp1[j]);
+                }
+            });
+    }
+    let slope = &*slope;
     out.par_chunks_mut(chunk)
         .with_min_len((4096 / chunk).max(1))
         .enumerate()
@@ -564,29 +585,33 @@ fn flux_pass<const D: usize, const DIR: usize>(
             let len = out.len();
             let mut fallback = 0u64;
             if DIR == 0 {
+                // along the row: each cell's slope is computed once and serves both its faces
                 let nx = g.n[0];
                 let i0 = c0 % nx;
                 let row = &w[c0 - i0..c0 - i0 + nx];
+                let at = |i: usize, off: isize| &row[g.shift(0, i, off)];
+                let (mut wl, mut dl) = {
+                    let l = at(i0, -1);
+                    (*l, half_slope(at(i0, -2), l, &row[i0]))
+                };
                 for (j, o) in out.iter_mut().enumerate() {
                     let i = i0 + j;
-                    let (ll, l, rr) = if i >= 2 && i + 1 < nx {
-                        (i - 2, i - 1, i + 1)
-                    } else {
-                        (g.shift(0, i, -2), g.shift(0, i, -1), g.shift(0, i, 1))
-                    };
-                    let (f, fell) = face_flux(&row[ll], &row[l], &row[i], &row[rr], 0, gamma);
+                    let wr = &row[i];
+                    let up = if i + 1 < nx { &row[i + 1] } else { at(i, 1) };
+                    let dr = half_slope(&wl, wr, up);
+                    let (f, fell) = face_flux_sloped(&wl, &dl, wr, &dr, 0, gamma);
                     *o = f;
                     fallback += fell as u64;
+                    (wl, dl) = (*wr, dr);
                 }
             } else {
-                // the whole chunk shares its coordinates along DIR
-                let m2 = g.moved(c0, DIR, -2);
+                // the whole chunk shares its coordinates along DIR; the half slopes of this
+                // axis were computed once per cell into `slope`
                 let m1 = g.moved(c0, DIR, -1);
-                let p1 = g.moved(c0, DIR, 1);
-                let (wm2, wm1) = (&w[m2..m2 + len], &w[m1..m1 + len]);
-                let (w0, wp1) = (&w[c0..c0 + len], &w[p1..p1 + len]);
+                let (wm1, sm1) = (&w[m1..m1 + len], &slope[m1..m1 + len]);
+                let (w0, s0) = (&w[c0..c0 + len], &slope[c0..c0 + len]);
                 for (j, o) in out.iter_mut().enumerate() {
-                    let (f, fell) = face_flux(&wm2[j], &wm1[j], &w0[j], &wp1[j], DIR, gamma);
+                    let (f, fell) = face_flux_sloped(&wm1[j], &sm1[j], &w0[j], &s0[j], DIR, gamma);
                     *o = f;
                     fallback += fell as u64;
                 }
@@ -600,14 +625,14 @@ fn flux_pass<const D: usize, const DIR: usize>(
 /// primitives. Stage 1 (`second = false`): `U1 = U0 + dt L`, reading the stage input
 /// primitives from `w_in`. Stage 2: `U1 = (U0 + U1 + dt L) / 2` in place, the input primitives
 /// being `w_out` itself (`w_in = None`; only a cell's own are read). Returns the largest CFL
-/// signal of the new state, or the first failing cell's reason.
+/// signal of the new state (after stage 2; 0 after stage 1), or the first failing cell's reason.
 #[allow(clippy::too_many_arguments)]
 fn gather<const D: usize>(
     g: &Grid<D>,
     flux: &[Vec<Cons<D>>; D],
     inv_dx: [f64; D],
     dt: f64,
-    gamma: f64,
+    gas: &Gas,
     u0: &[Cons<D>],
     u1: &mut [Cons<D>],
     w_in: Option<&[Prim<D>]>,
@@ -650,10 +675,10 @@ fn gather<const D: usize>(
                         } else if g.periodic[0] {
                             flux[0][c + 1 - nx]
                         } else {
-                            hllc(&win, &win, 0, gamma)
+                            hllc(&win, &win, 0, gas)
                         }
                     } else if top[d] {
-                        hllc(&win, &win, d, gamma)
+                        hllc(&win, &win, d, gas)
                     } else {
                         flux[d][up[d] + j]
                     };
@@ -669,13 +694,15 @@ fn gather<const D: usize>(
                 } else {
                     u0[c].add_scaled(dt, &du)
                 };
-                let w = u.prim(gamma);
+                let w = u.prim(gas.gamma);
                 if let Err(r) = check(c, &u, &w) {
                     return (signal, Some((c, r)));
                 }
                 u1[j] = u;
                 w_out[j] = w;
-                signal = signal.max(signal_speed(&w, &inv_dx, gamma));
+                if second {
+                    signal = signal.max(signal_speed(&w, &inv_dx, gas.gamma));
+                }
             }
             (signal, None)
         })

@@ -1,7 +1,7 @@
 //! HLLC properties: physical flux for identical states, stationary contacts kept exactly.
 
 use fvm::hllc::{face_flux, hllc};
-use fvm::{Config, Domain, Mesh, Prim, Vector};
+use fvm::{Config, Domain, Gas, Mesh, Prim, Vector};
 
 const G: f64 = 1.4;
 
@@ -23,7 +23,7 @@ fn identical_states_give_the_physical_flux() {
     for (rho, v, p) in states {
         let w = Prim::new(rho, Vector::<3>::from(v), p);
         for dir in 0..3 {
-            let f = hllc(&w, &w, dir, G);
+            let f = hllc(&w, &w, dir, &Gas::new(G));
             let exact = w.flux(w.energy(G), dir);
             let scale = 1.0 + exact.e.abs() + exact.m.norm() + exact.rho.abs();
             let err = [
@@ -38,7 +38,7 @@ fn identical_states_give_the_physical_flux() {
             worst = worst.max(err);
             assert!(err < 1e-14, "state {rho} {v:?} {p} dir {dir}: {f:?} vs {exact:?}");
             // the MUSCL face of a uniform stencil is the same
-            let (g, fell) = face_flux(&w, &w, &w, &w, dir, G);
+            let (g, fell) = face_flux(&w, &w, &w, &w, dir, &Gas::new(G));
             assert_eq!(g, f);
             assert!(!fell);
         }
@@ -53,7 +53,7 @@ fn stationary_contact_flux_is_pressure_only() {
     let l = Prim::new(1.0, Vector::<2>::new(0.0, 0.5), 2.5);
     let r = Prim::new(0.125, Vector::<2>::new(0.0, -0.5), 2.5);
     for (a, b) in [(l, r), (r, l)] {
-        let f = hllc(&a, &b, 0, G);
+        let f = hllc(&a, &b, 0, &Gas::new(G));
         assert_eq!(f.rho, 0.0);
         assert_eq!(f.m[0], 2.5);
         assert_eq!(f.m[1], 0.0);
