@@ -52,10 +52,14 @@ fn bench(c: &mut Criterion) {
     for threads in [1usize, 2] {
         let mut m = kh2(256, threads);
         g.throughput(Throughput::Elements(m.len() as u64));
-        g.bench_function(format!("2d_256x256_t{threads}"), |b| b.iter(|| step(&mut m)));
+        g.bench_function(format!("2d_256x256_t{threads}"), |b| {
+            b.iter(|| step(&mut m))
+        });
         let mut m = wave3(48, threads);
         g.throughput(Throughput::Elements(m.len() as u64));
-        g.bench_function(format!("3d_48x48x48_t{threads}"), |b| b.iter(|| step(&mut m)));
+        g.bench_function(format!("3d_48x48x48_t{threads}"), |b| {
+            b.iter(|| step(&mut m))
+        });
     }
     g.finish();
 }

@@ -195,7 +195,13 @@ mod tests {
 
     #[test]
     fn minmod_is_odd_and_symmetric() {
-        for (a, b) in [(1.0, 2.0), (-1.0, -0.5), (1.0, -1.0), (0.0, 3.0), (2.5, 2.5)] {
+        for (a, b) in [
+            (1.0, 2.0),
+            (-1.0, -0.5),
+            (1.0, -1.0),
+            (0.0, 3.0),
+            (2.5, 2.5),
+        ] {
             assert_eq!(minmod(a, b), minmod(b, a));
             assert_eq!(minmod(-a, -b), -minmod(a, b));
         }

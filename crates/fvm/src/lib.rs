@@ -18,7 +18,7 @@ pub mod hllc;
 pub mod mesh;
 pub mod state;
 
+pub use hllc::Gas;
 pub use hydro::{Domain, Element, Failure, FailureReason, Snapshot, Status, Totals, Vector};
 pub use mesh::{Config, ConfigError, Counters, Mesh};
-pub use hllc::Gas;
 pub use state::{Cons, Prim};

@@ -47,7 +47,10 @@ fn sine_error(n: usize) -> f64 {
     .unwrap();
     advance(&mut m, 1.0);
     let s = m.snapshot();
-    (0..s.len()).map(|i| (s.rho[i] - rho(s.x[i][0] - 1.0)).abs()).sum::<f64>() / s.len() as f64
+    (0..s.len())
+        .map(|i| (s.rho[i] - rho(s.x[i][0] - 1.0)).abs())
+        .sum::<f64>()
+        / s.len() as f64
 }
 
 #[test]
@@ -73,7 +76,9 @@ fn diagonal_sine_converges_at_second_order_2d() {
         advance(&mut m, 0.25);
         let s = m.snapshot();
         let shift = Vector::<2>::new(0.25, 0.25);
-        (0..s.len()).map(|i| (s.rho[i] - rho(&(s.x[i] - shift))).abs()).sum::<f64>()
+        (0..s.len())
+            .map(|i| (s.rho[i] - rho(&(s.x[i] - shift))).abs())
+            .sum::<f64>()
             / s.len() as f64
     };
     let ns = [64usize, 128];

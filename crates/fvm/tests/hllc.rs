@@ -15,7 +15,7 @@ fn identical_states_give_the_physical_flux() {
         (1.0, [0.0, 0.0, 0.0], 1.0),
         (0.125, [0.3, -0.7, 2.0], 0.1),
         (2.0, [-0.9, 0.25, -0.5], 2.5),
-        (1.0, [3.0, 1.0, -1.0], 1.0),  // supersonic along x
+        (1.0, [3.0, 1.0, -1.0], 1.0), // supersonic along x
         (1.0, [-3.0, 0.5, 0.2], 0.5), // supersonic against x
         (5.99924, [19.5975, -6.2, 1.0], 460.894),
     ];
@@ -36,7 +36,10 @@ fn identical_states_give_the_physical_flux() {
             .into_iter()
             .fold(0.0, f64::max);
             worst = worst.max(err);
-            assert!(err < 1e-14, "state {rho} {v:?} {p} dir {dir}: {f:?} vs {exact:?}");
+            assert!(
+                err < 1e-14,
+                "state {rho} {v:?} {p} dir {dir}: {f:?} vs {exact:?}"
+            );
             // the MUSCL face of a uniform stencil is the same
             let (g, fell) = face_flux(&w, &w, &w, &w, dir, &Gas::new(G));
             assert_eq!(g, f);

@@ -16,7 +16,10 @@ fn max_change<const D: usize>(m: &Mesh<D>, start: &[fvm::Cons<D>]) -> f64 {
         .zip(start)
         .map(|(a, b)| {
             let dm = (a.m - b.m).norm() / (b.m.norm() + b.rho);
-            ((a.rho - b.rho) / b.rho).abs().max(dm).max(((a.e - b.e) / b.e).abs())
+            ((a.rho - b.rho) / b.rho)
+                .abs()
+                .max(dm)
+                .max(((a.e - b.e) / b.e).abs())
         })
         .fold(0.0, f64::max)
 }
@@ -52,7 +55,10 @@ fn assert_conserved(a: &Totals, b: &Totals, momentum_scale: f64, tol: f64) -> [f
         .map(|k| (a.momentum[k] - b.momentum[k]).abs() / momentum_scale)
         .fold(0.0, f64::max);
     let de = ((a.energy - b.energy) / b.energy).abs();
-    assert!(dm < tol && dp < tol && de < tol, "mass {dm:e}, momentum {dp:e}, energy {de:e}");
+    assert!(
+        dm < tol && dp < tol && de < tol,
+        "mass {dm:e}, momentum {dp:e}, energy {de:e}"
+    );
     [dm, dp, de]
 }
 
@@ -82,7 +88,12 @@ fn periodic_runs_conserve_mass_momentum_energy() {
     let mut m = Mesh::new(d, 5.0 / 3.0, 16, &Config::default(), |x: &Vector<3>| {
         let r2 = (x - Vector::<3>::repeat(0.5)).norm_squared();
         let bump = (-r2 / 0.02).exp();
-        (1.0 + 2.0 * bump, Vector::<3>::new(0.5, -0.2, 0.1), 1.0 + 5.0 * bump, 0)
+        (
+            1.0 + 2.0 * bump,
+            Vector::<3>::new(0.5, -0.2, 0.1),
+            1.0 + 5.0 * bump,
+            0,
+        )
     })
     .unwrap();
     let t0 = m.totals();
@@ -137,7 +148,12 @@ fn one_and_two_threads_give_identical_cells() {
         };
         let mut m = Mesh::new(d, 1.4, 32, &cfg, |x: &Vector<3>| {
             let s = (2.0 * PI * x[0]).sin() * (2.0 * PI * x[2]).cos();
-            (1.0 + 0.5 * s, Vector::<3>::new(0.1, s, -0.2), 1.0 + 0.3 * s, 0)
+            (
+                1.0 + 0.5 * s,
+                Vector::<3>::new(0.1, s, -0.2),
+                1.0 + 0.3 * s,
+                0,
+            )
         })
         .unwrap();
         advance(&mut m, 0.05);
@@ -149,7 +165,11 @@ fn one_and_two_threads_give_identical_cells() {
 #[test]
 fn open_axes_are_outflow_boundaries() {
     // a uniform flow through an open (non-periodic) box stays uniform
-    let d = Domain::new(Vector::<2>::zeros(), Vector::<2>::new(1.0, 0.5), [false, true]);
+    let d = Domain::new(
+        Vector::<2>::zeros(),
+        Vector::<2>::new(1.0, 0.5),
+        [false, true],
+    );
     let mut m = Mesh::new(d, 1.4, 32, &Config::default(), |_: &Vector<2>| {
         (1.0, Vector::<2>::new(0.4, 0.2), 1.0, 0)
     })
@@ -177,15 +197,22 @@ fn open_axes_are_outflow_boundaries() {
 fn failures_and_bad_input_are_reported() {
     let d = Domain::periodic(Vector::<1>::new(0.0), Vector::<1>::new(1.0));
     let err = Mesh::new(d, 1.4, 16, &Config::default(), |x: &Vector<1>| {
-        (if x[0] > 0.5 { -1.0 } else { 1.0 }, Vector::<1>::zeros(), 1.0, 0)
+        (
+            if x[0] > 0.5 { -1.0 } else { 1.0 },
+            Vector::<1>::zeros(),
+            1.0,
+            0,
+        )
     })
     .err()
     .expect("negative density is rejected");
     assert!(err.to_string().contains("non-positive density"), "{err}");
-    assert!(Mesh::new(d, 1.0, 16, &Config::default(), |_: &Vector<1>| {
-        (1.0, Vector::<1>::zeros(), 1.0, 0)
-    })
-    .is_err());
+    assert!(
+        Mesh::new(d, 1.0, 16, &Config::default(), |_: &Vector<1>| {
+            (1.0, Vector::<1>::zeros(), 1.0, 0)
+        })
+        .is_err()
+    );
     // a violent collision with an absurd CFL number: the run stops with a cell-level reason
     let cfg = Config {
         cfl: 1.0,

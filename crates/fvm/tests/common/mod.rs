@@ -6,10 +6,16 @@ use problems::Problem;
 
 /// A mesh of problem `p` at `n` cells per unit length.
 pub fn mesh_of<const D: usize, P: Problem<D> + ?Sized>(p: &P, n: usize) -> Mesh<D> {
-    Mesh::new(p.domain(), p.gamma(), n, &Config::default(), |x: &Vector<D>| {
-        let s = p.initial(x);
-        (s.rho, s.v, s.p, s.tag)
-    })
+    Mesh::new(
+        p.domain(),
+        p.gamma(),
+        n,
+        &Config::default(),
+        |x: &Vector<D>| {
+            let s = p.initial(x);
+            (s.rho, s.v, s.p, s.tag)
+        },
+    )
     .expect("valid mesh")
 }
 
