@@ -34,7 +34,7 @@ impl Gas {
 
 /// Wave-speed estimates S_L, S_R of the HLL family for a face normal to `dir`.
 ///
-/// Pressure-based (Toro 2009 eqs. 10.59-10.61): the star pressure of the linearised (PVRS)
+/// Pressure-based (Toro 2009, §10.5.2): the star pressure of the linearised (PVRS)
 /// solver, `p* = max(0, (p_L + p_R)/2 - (u_R - u_L) rho_bar c_bar / 2)`, decides per side
 /// whether that wave is a rarefaction (`q = 1`) or a shock
 /// (`q = sqrt(1 + (gamma + 1)/(2 gamma) (p*/p_K - 1))`); `S_L = u_L - c_L q_L`,
