@@ -1010,17 +1010,6 @@ impl<const D: usize> Simulation<D> {
     }
 }
 
-/// Cross product with the vectors embedded in 3D (1D and 2D pad with zeros).
-#[inline(always)]
-pub(crate) fn cross3<const D: usize>(a: &Vector<D>, b: &Vector<D>) -> Vector<3> {
-    let e = |v: &Vector<D>, k: usize| if k < D { v[k] } else { 0.0 };
-    Vector::<3>::new(
-        e(a, 1) * e(b, 2) - e(a, 2) * e(b, 1),
-        e(a, 2) * e(b, 0) - e(a, 0) * e(b, 2),
-        e(a, 0) * e(b, 1) - e(a, 1) * e(b, 0),
-    )
-}
-
 /// Result of one particle's density pass.
 #[derive(Clone, Copy, Debug)]
 struct DensityOut {

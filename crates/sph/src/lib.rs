@@ -10,9 +10,6 @@
 
 pub mod config;
 pub mod gradient;
-// `integrate::cross3` lost its only caller when `Totals` moved to `hydro`; it goes with the
-// `Scheme` move that leaves `integrate` the leap-frog driver only.
-#[allow(dead_code)]
 pub mod integrate;
 pub mod kernel;
 pub mod limiter;
