@@ -10,6 +10,7 @@ use sph::{Domain, Particles, Snapshot, Vector};
 pub mod gresho;
 pub mod kelvin_helmholtz;
 pub mod lattice;
+pub mod sedov_exact;
 pub mod shock_tube;
 pub mod square;
 

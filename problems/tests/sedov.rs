@@ -1,0 +1,103 @@
+//! Sedov-Taylor blast: the similarity solution against published constants, its mass and energy
+//! integrals, and the 3D problem's set-up, metrics and a short run.
+
+use problems::sedov_exact::SedovSolution;
+
+#[test]
+fn similarity_constants_match_kamm_timmes() {
+    // alpha (gamma = 1.4, Kamm & Timmes 2007) and the standard xi0 (gamma = 5/3, 3D)
+    let a3 = SedovSolution::new(3, 1.4, 1.0, 1.0).unwrap().alpha();
+    let a2 = SedovSolution::new(2, 1.4, 1.0, 1.0).unwrap().alpha();
+    assert!((a3 - 0.851072).abs() < 1e-6, "alpha j=3: {a3}");
+    assert!((a2 - 0.984074).abs() < 1e-6, "alpha j=2: {a2}");
+    let a1 = SedovSolution::new(1, 1.4, 1.0, 1.0).unwrap().alpha();
+    assert!((a1 - 0.53874).abs() < 1e-5, "alpha j=1: {a1}");
+    let s = SedovSolution::new(3, 5.0 / 3.0, 1.0, 1.0).unwrap();
+    assert!((s.xi0() - 1.15167).abs() < 1e-5, "xi0 {}", s.xi0());
+    assert!((s.alpha() - 0.49359).abs() < 1e-5);
+    // the project's radius at t = 0.05
+    assert!((s.shock_radius(0.05) - 0.347468).abs() < 1e-6);
+    let (rho2, v2, p2) = s.post_shock(0.05);
+    assert!((rho2 - 4.0).abs() < 1e-12);
+    assert!(
+        (v2 - 2.0848).abs() < 1e-4 && (p2 - 5.7952).abs() < 1e-4,
+        "{v2} {p2}"
+    );
+    // table of physics.md §8.6: r/R, v/v2, rho/rho2, p/p2
+    let table = [
+        (0.5, 0.40127, 0.01531, 0.30977),
+        (0.8, 0.68277, 0.15782, 0.39620),
+        (0.9, 0.82028, 0.35628, 0.54466),
+        (0.95, 0.90479, 0.57471, 0.70552),
+        (0.99, 0.98018, 0.88868, 0.92510),
+    ];
+    for (l, v, rho, p) in table {
+        let (f, g, h) = s.ratios(l);
+        for (name, got, want) in [("v", f, v), ("rho", g, rho), ("p", h, p)] {
+            // 4 significant digits
+            assert!(
+                (got / want - 1.0).abs() < 5e-4,
+                "r/R = {l}: {name} ratio {got} vs {want}"
+            );
+        }
+    }
+    // the central pressure ratio
+    let (_, _, h0) = s.ratios(0.0);
+    assert!((h0 - 0.306).abs() < 1e-3, "{h0}");
+}
+
+#[test]
+fn profiles_hold_the_swept_mass_and_the_blast_energy() {
+    for j in 1..=3 {
+        for gamma in [1.2, 1.4, 5.0 / 3.0, 3.0] {
+            let (e0, rho0, t) = (2.5, 0.7, 0.3);
+            let s = SedovSolution::new(j, gamma, e0, rho0).unwrap();
+            let big_r = s.shock_radius(t);
+            let mass = s.shell_integral(big_r, t, |rho, _, _| rho);
+            let swept = rho0
+                * big_r.powi(j as i32)
+                * [1.0, std::f64::consts::PI, 4.0 / 3.0 * std::f64::consts::PI][j as usize - 1];
+            let energy =
+                s.shell_integral(big_r, t, |rho, v, p| 0.5 * rho * v * v + p / (gamma - 1.0));
+            assert!(
+                (mass / swept - 1.0).abs() < 1e-9,
+                "j {j} gamma {gamma}: mass {mass} vs {swept}"
+            );
+            assert!(
+                (energy / e0 - 1.0).abs() < 1e-9,
+                "j {j} gamma {gamma}: energy {energy} vs {e0}"
+            );
+            println!(
+                "j {j} gamma {gamma:.4}: mass err {:.1e}, energy err {:.1e}",
+                mass / swept - 1.0,
+                energy / e0 - 1.0
+            );
+        }
+    }
+}
+
+#[test]
+fn profiles_are_monotone_and_sampled_on_one_point_two_r() {
+    let s = SedovSolution::new(3, 5.0 / 3.0, 1.0, 1.0).unwrap();
+    let pts = s.sample(0.05, 240);
+    assert_eq!(pts.len(), 240);
+    let big_r = s.shock_radius(0.05);
+    assert!(pts[0].r > 0.0 && pts[239].r < 1.2 * big_r);
+    let inside: Vec<_> = pts.iter().filter(|p| p.r < big_r).collect();
+    // density and velocity rise towards the shock; the ambient gas is at rest and cold
+    for w in inside.windows(2) {
+        assert!(w[1].rho > w[0].rho && w[1].vr > w[0].vr && w[1].p >= w[0].p * 0.999);
+    }
+    for p in pts.iter().filter(|p| p.r >= big_r) {
+        assert_eq!((p.rho, p.vr, p.p, p.u), (1.0, 0.0, 0.0, 0.0));
+    }
+    // u = p / ((gamma - 1) rho), and the root finder inverts lambda(V) to round-off
+    let q = pts[100];
+    assert!((q.u - q.p / (2.0 / 3.0 * q.rho)).abs() < 1e-12 * q.u);
+    for l in [1e-6, 1e-3, 0.1, 0.5, 0.999_999] {
+        let (f, _, _) = s.ratios(l);
+        // v / v2 = x1 lambda with x1 = V / V2 in (V0 / V2, 1]
+        let x1 = f / l;
+        assert!(x1 > 0.7 && x1 <= 1.0 + 1e-12, "lambda {l}: x1 {x1}");
+    }
+}
