@@ -7,9 +7,11 @@ use std::collections::BTreeMap;
 
 use sph::{Domain, Particles, Snapshot, Vector};
 
+pub mod blob;
 pub mod gresho;
 pub mod kelvin_helmholtz;
 pub mod lattice;
+pub mod sedov;
 pub mod sedov_exact;
 pub mod shock_tube;
 pub mod square;
@@ -204,6 +206,8 @@ pub fn registry() -> Vec<AnyProblem> {
     v.push(AnyProblem::D2(Box::new(
         kelvin_helmholtz::KelvinHelmholtz::default(),
     )));
+    v.push(AnyProblem::D3(Box::new(sedov::Sedov::default())));
+    v.push(AnyProblem::D3(Box::new(blob::Blob::default())));
     v
 }
 
@@ -242,10 +246,25 @@ pub fn exact_snapshot<const D: usize, P: Problem<D> + ?Sized>(
     x: &[Vector<D>],
     m: &[f64],
 ) -> Snapshot<D> {
-    let g1 = p.gamma() - 1.0;
-    let mut s = Snapshot::default();
+    state_snapshot(p.gamma(), 0.0, x, m, |x| p.initial(x))
+}
+
+/// Snapshot at time `t` of the fluid `state` gives at positions `x`, with masses `m` (h = 0,
+/// u = p / ((gamma - 1) rho)): for measuring an exact solution at a later time.
+pub fn state_snapshot<const D: usize>(
+    gamma: f64,
+    t: f64,
+    x: &[Vector<D>],
+    m: &[f64],
+    state: impl Fn(&Vector<D>) -> State<D>,
+) -> Snapshot<D> {
+    let g1 = gamma - 1.0;
+    let mut s = Snapshot {
+        t,
+        ..Default::default()
+    };
     for (k, xk) in x.iter().enumerate() {
-        let st = p.initial(xk);
+        let st = state(xk);
         s.x.push(*xk);
         s.v.push(st.v);
         s.m.push(m[k]);

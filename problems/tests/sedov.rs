@@ -101,3 +101,117 @@ fn profiles_are_monotone_and_sampled_on_one_point_two_r() {
         assert!(x1 > 0.7 && x1 <= 1.0 + 1e-12, "lambda {l}: x1 {x1}");
     }
 }
+
+use problems::sedov::{BINS, Sedov, TAG_DEPOSIT};
+use problems::{Problem, state_snapshot};
+use sph::{LimiterKind, SchemeKind, Simulation, SolverConfig};
+
+#[test]
+fn scene_deposits_e0_with_the_kernel() {
+    let s = Sedov::default();
+    for n in [12, 13, 32] {
+        let scene = s.scene(n).unwrap();
+        let p = &scene.particles;
+        assert_eq!(p.len(), n * n * n);
+        assert!(p.m.iter().all(|&m| m == p.m[0]));
+        assert!((p.m.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        let u0 = s.p_ambient / ((s.gamma - 1.0) * s.rho0);
+        let deposited: f64 = (0..p.len()).map(|i| p.m[i] * (p.u[i] - u0)).sum();
+        assert!(
+            (deposited - s.e0).abs() < 1e-14,
+            "n {n}: deposited {deposited}"
+        );
+        // the deposit covers the particles within the lattice's h of the centre (about the
+        // neighbour number) and is centred: its first moment vanishes
+        let hot = p.tag.iter().filter(|&&t| t == TAG_DEPOSIT).count();
+        assert!((80..=140).contains(&hot), "n {n}: {hot} particles heated");
+        let moment: f64 = (0..p.len())
+            .map(|i| p.m[i] * (p.u[i] - u0) * (p.x[i][0] + 2.0 * p.x[i][1] + 3.0 * p.x[i][2]))
+            .sum();
+        assert!(moment.abs() < 1e-14, "n {n}: first moment {moment}");
+    }
+    for n in [0, 7, 2000] {
+        assert!(s.scene(n).is_err(), "n = {n} must be refused");
+    }
+}
+
+#[test]
+fn the_exact_solution_measures_zero_profile_error() {
+    let s = Sedov::default();
+    let t = s.t_end;
+    let scene = s.scene(32).unwrap();
+    let x = &scene.particles.x;
+    // masses of the lattice cells at the exact density, so that mass-weighted means integrate
+    let cell = 1.0 / 32f64.powi(3);
+    let m: Vec<f64> = x.iter().map(|x| s.exact_state(x, t).rho * cell).collect();
+    let snap = state_snapshot(s.gamma, t, x, &m, |x| s.exact_state(x, t));
+    let metrics = s.measure(&snap, &snap);
+    for k in ["l1_rho", "l1_vr", "l1_p"] {
+        assert!(metrics[k] < 1e-15, "{k} = {}", metrics[k]);
+    }
+    assert_eq!(metrics["energy_err"], 0.0);
+    assert_eq!(metrics["profile_bins"], BINS as f64);
+    assert!((metrics["r_shock_exact"] - 0.347468).abs() < 1e-6);
+    // the shock radii are found to within a bin (1.2 R / 50)
+    let bin = 1.2 / BINS as f64;
+    for k in ["r_shock_peak_err", "r_shock_half_err"] {
+        assert!(metrics[k].abs() < bin, "{k} = {}", metrics[k]);
+    }
+    // the binned peak of the exact density on a 32^3 lattice is close to rho2 = 4
+    assert!(metrics["rho_peak"] > 3.0 && metrics["rho_peak"] <= 4.0);
+    // mass-weighted mean u inside R/2 of the lattice-sampled solution against the integral
+    assert!(
+        metrics["u_inner_rel_err"].abs() < 0.05,
+        "u_inner {} vs {}",
+        metrics["u_inner"],
+        metrics["u_inner_exact"]
+    );
+    println!("{metrics:?}");
+    // the exact profiles: ambient beyond R, rho2 just behind it
+    let prof = s.exact(t, 120).unwrap();
+    assert_eq!(prof.x.len(), 120);
+    let rho = &prof.columns[0].1;
+    assert_eq!(prof.columns[0].0, "rho");
+    assert_eq!(*rho.last().unwrap(), 1.0);
+    let peak = rho.iter().cloned().fold(0.0, f64::max);
+    assert!(peak > 3.5 && peak < 4.0, "{peak}");
+    assert!(s.exact(0.0, 10).is_none());
+}
+
+/// Energy error of a run of the quick Sedov to t = 0.01 (a few steps) at a CFL factor.
+fn energy_error(cfg: &SolverConfig) -> (f64, u64) {
+    let s = Sedov::default();
+    let scene = s.scene(12).unwrap();
+    let mut sim = Simulation::new(scene.particles, scene.domain, scene.gamma, cfg).unwrap();
+    let e0 = sim.totals().energy;
+    sim.advance_to(0.01, &mut |_| {}).unwrap();
+    (sim.totals().energy / e0 - 1.0, sim.steps())
+}
+
+/// The pair terms conserve energy exactly (checked per force evaluation in `crates/sph`), so
+/// what is left is the KDK integrator's error, which shrinks with the step: measured at the
+/// default CFL factor (3-4 steps of the steep start) 1.1e-3 (SSPH), 2.5e-3 (DISPH), 2.2e-3
+/// (GSPH), and at a quarter of it 1.7e-4, 9.7e-4, 3.2e-4. Bounds: below 3e-3, and a quarter of
+/// the CFL factor reduces the error by more than 2x.
+#[test]
+fn total_energy_is_conserved_to_the_integrators_tolerance() {
+    for scheme in [SchemeKind::Ssph, SchemeKind::Disph, SchemeKind::Gsph] {
+        let cfg = SolverConfig {
+            scheme,
+            limiter: (scheme == SchemeKind::Gsph).then_some(LimiterKind::VanLeer),
+            ..Default::default()
+        };
+        let (de, steps) = energy_error(&cfg);
+        let (de4, steps4) = energy_error(&SolverConfig {
+            cfl: 0.25 * cfg.cfl,
+            ..cfg.clone()
+        });
+        println!("{scheme}: {steps} steps {de:.3e}; quarter CFL {steps4} steps {de4:.3e}");
+        assert!(steps >= 3 && steps4 > 3 * steps);
+        assert!(de.abs() < 3e-3, "{scheme}: {de}");
+        assert!(
+            (de / de4).abs() > 2.0,
+            "{scheme}: error does not fall with dt: {de} then {de4}"
+        );
+    }
+}
