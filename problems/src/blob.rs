@@ -50,10 +50,10 @@ impl Default for Blob {
 }
 
 /// Polar mode numbers of the perturbation (theta from the wind axis, phi about it) and the
-/// Gaussian half-width of the shell it lives in, in units of R_cl.
+/// half-width of the shell it lives in, in units of R_cl.
 const MODE_THETA: f64 = 8.0;
 const MODE_PHI: f64 = 4.0;
-const SHELL: f64 = 0.2;
+const SHELL: f64 = 0.3;
 
 impl Blob {
     pub fn sound_speed_wind(&self) -> f64 {
@@ -103,15 +103,18 @@ impl Blob {
             .sum()
     }
 
-    /// Radial velocity perturbation at offset d from the cloud centre.
+    /// Radial velocity perturbation at offset d from the cloud centre: eps v_w cos(8 theta)
+    /// cos(4 phi) cos^2(pi/2 (r - R) / w) for |r - R| < w = 0.3 R_cl.
     fn perturbation(&self, d: &Vector<3>) -> Vector<3> {
         let r = d.norm();
-        if r == 0.0 {
+        let s = (r - self.r_cloud) / (SHELL * self.r_cloud);
+        if s.abs() >= 1.0 {
             return Vector::<3>::zeros();
         }
         let theta = (d[2] / r).clamp(-1.0, 1.0).acos();
         let phi = d[1].atan2(d[0]);
-        let shell = (-((r - self.r_cloud) / (SHELL * self.r_cloud)).powi(2)).exp();
+        // compact cos^2 bump across the surface
+        let shell = (0.5 * PI * s).cos().powi(2);
         let a = self.perturbation
             * self.v_wind()
             * (MODE_THETA * theta).cos()

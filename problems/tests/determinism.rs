@@ -3,8 +3,10 @@
 mod common;
 
 use problems::Problem;
+use problems::blob::Blob;
 use problems::gresho::Gresho;
 use problems::kelvin_helmholtz::KelvinHelmholtz;
+use problems::sedov::Sedov;
 use problems::shock_tube::ShockTube;
 use problems::square::Square;
 use sph::{LimiterKind, SchemeKind, SolverConfig};
@@ -36,4 +38,11 @@ fn two_dimensional_snapshots_identical_for_one_and_two_threads() {
     snapshots(&Gresho::default(), 24, 0.05);
     snapshots(&Square::default(), 16, 0.05);
     snapshots(&KelvinHelmholtz::default(), 32, 0.05);
+}
+
+#[test]
+fn three_dimensional_snapshots_identical_for_one_and_two_threads() {
+    // a few steps of the quick Sedov; one step of the smallest blob (24,309 particles)
+    snapshots(&Sedov::default(), 12, 0.006);
+    snapshots(&Blob::default(), 2, 0.01);
 }

@@ -1,7 +1,9 @@
 //! Lattice builders: counts, equal masses, and summation densities within 1 % of the target
 //! away from interfaces once the solver has found h.
 
+use problems::blob::Blob;
 use problems::lattice::{cubic, hexagonal, hexagonal_rows};
+use problems::sedov::Sedov;
 use problems::square::Square;
 use problems::{Problem, kelvin_helmholtz::KelvinHelmholtz};
 use sph::{Domain, Particles, Simulation, SolverConfig, Vector};
@@ -100,4 +102,57 @@ fn two_density_setups_have_equal_masses_and_the_target_densities() {
     );
     let kh = check_two_density(&KelvinHelmholtz::default(), 64);
     assert!(kh > 1000, "kh: only {kh} particles away from the contact");
+}
+
+#[test]
+fn sedov_cube_is_uniform() {
+    let p = Sedov::default();
+    let scene = p.scene(12).unwrap();
+    assert_eq!(scene.particles.len(), 1728);
+    let sim = Simulation::new(
+        scene.particles,
+        scene.domain,
+        scene.gamma,
+        &SolverConfig::default(),
+    )
+    .unwrap();
+    assert_near_one(&sim.snapshot().rho, "sedov lattice");
+}
+
+/// The blob's wind and cloud lattices: summation densities within 1 % of rho_w and rho_cl for
+/// every particle farther than its h from the cloud surface.
+#[test]
+fn blob_has_equal_masses_and_the_target_densities() {
+    let b = Blob::default();
+    let scene = b.scene(3).unwrap();
+    let m0 = scene.particles.m[0];
+    assert!(scene.particles.m.iter().all(|&m| m == m0), "equal masses");
+    let sim = Simulation::new(
+        scene.particles,
+        scene.domain,
+        scene.gamma,
+        &SolverConfig::default(),
+    )
+    .unwrap();
+    let s = sim.snapshot();
+    let c = b.centre();
+    let (mut cloud, mut wind) = (0, 0);
+    for i in 0..s.len() {
+        if ((s.x[i] - c).norm() - b.r_cloud).abs() <= s.h[i] {
+            continue;
+        }
+        let want = b.initial(&s.x[i]).rho;
+        assert!(
+            (s.rho[i] / want - 1.0).abs() < 0.01,
+            "particle {i} at {:?}: rho {} vs {want}",
+            s.x[i],
+            s.rho[i]
+        );
+        if want > 1.0 { cloud += 1 } else { wind += 1 }
+    }
+    assert!(
+        cloud > 50 && wind > 70_000,
+        "checked {cloud} cloud, {wind} wind"
+    );
+    println!("checked {cloud} cloud and {wind} wind particles");
 }
