@@ -201,7 +201,7 @@ impl Problem<3> for Sedov {
             ("profile_bins".into(), BINS as f64),
         ]);
         let t = snap.t;
-        if !(t > 0.0) {
+        if t.is_nan() || t <= 0.0 {
             return m;
         }
         let big_r = self.exact.shock_radius(t);
@@ -298,7 +298,7 @@ impl Problem<3> for Sedov {
     }
 
     fn exact(&self, t: f64, samples: usize) -> Option<Profiles> {
-        if !(t > 0.0) {
+        if t.is_nan() || t <= 0.0 {
             return None;
         }
         let pts = self.exact.sample(t, samples.max(2));

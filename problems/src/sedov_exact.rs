@@ -1,7 +1,7 @@
 //! Sedov-Taylor point-blast similarity solution (Sedov 1959) in the form of Kamm & Timmes (2007),
 //! standard case only: uniform ambient density (omega = 0), geometry j = 1, 2, 3, and gamma with
 //! v2 < v* (every gamma > 1 for j = 1, 2; gamma < 7 for j = 3), gamma != 2. Written from the
-//! equations in `docs/methods.md` §11.
+//! equations in `docs/methods.md` §10.
 //!
 //! The solution is parametrised by the similarity velocity V in (V0, V2]; everything is computed
 //! from dV = V - V0 in log space so that the centre (dV -> 0) loses no digits.
