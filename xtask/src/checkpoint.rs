@@ -233,7 +233,10 @@ fn flat<const D: usize>(v: &[Vector<D>]) -> Vec<f64> {
 }
 
 fn unflat<const D: usize>(v: &[f64], name: &str) -> Result<Vec<Vector<D>>> {
-    ensure!(v.len().is_multiple_of(D), "array '{name}' does not hold {D}-vectors");
+    ensure!(
+        v.len().is_multiple_of(D),
+        "array '{name}' does not hold {D}-vectors"
+    );
     Ok(v.chunks_exact(D)
         .map(Vector::<D>::from_column_slice)
         .collect())

@@ -33,6 +33,28 @@ pub enum ExactCmd {
         #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = crate::args::finite)]
         xmax: f64,
     },
+    /// Sedov-Taylor blast (similarity solution, Kamm & Timmes 2007 form): two comment lines
+    /// `# r_shock=...` and `# alpha=...`, then columns r,rho,vr,p,u at N points (cell
+    /// centres) on [0, 1.2 r_shock]; the ambient gas is cold (p = u = 0).
+    Sedov {
+        /// Geometry: 1 planar, 2 cylindrical, 3 spherical.
+        #[arg(long, default_value_t = 3, allow_negative_numbers = true, value_parser = crate::args::count)]
+        j: usize,
+        #[arg(long, default_value_t = 5.0 / 3.0, allow_negative_numbers = true, value_parser = crate::args::positive)]
+        gamma: f64,
+        /// Blast energy.
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = crate::args::positive)]
+        e0: f64,
+        /// Ambient density.
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = crate::args::positive)]
+        rho0: f64,
+        /// Time.
+        #[arg(long, default_value_t = 0.05, allow_negative_numbers = true, value_parser = crate::args::positive)]
+        t: f64,
+        /// Number of points.
+        #[arg(long, default_value_t = 200, allow_negative_numbers = true, value_parser = crate::args::positive_int)]
+        n: usize,
+    },
     /// Gresho-Chan vortex (p0 = 5, steady): columns r,vphi,p on [0, 0.5].
     Gresho {
         /// Number of evenly spaced radii, ends included.
@@ -104,6 +126,27 @@ pub fn exact(cmd: ExactCmd) -> Result<()> {
                     0.0
                 };
                 writeln!(out, "{x},{},{},{},{e}", s.rho, s.u, s.p)?;
+            }
+            out.flush()?;
+            Ok(())
+        }
+        ExactCmd::Sedov {
+            j,
+            gamma,
+            e0,
+            rho0,
+            t,
+            n,
+        } => {
+            let j = u32::try_from(j).unwrap_or(u32::MAX);
+            let sol = problems::sedov_exact::SedovSolution::new(j, gamma, e0, rho0)
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+            writeln!(out, "# r_shock={}", sol.shock_radius(t))?;
+            writeln!(out, "# alpha={}", sol.alpha())?;
+            writeln!(out, "r,rho,vr,p,u")?;
+            for q in sol.sample(t, n) {
+                writeln!(out, "{},{},{},{},{}", q.r, q.rho, q.vr, q.p, q.u)?;
             }
             out.flush()?;
             Ok(())

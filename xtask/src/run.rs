@@ -351,14 +351,13 @@ impl Dirs {
     }
 }
 
-/// Rough bytes per particle of a run (state, neighbour lists, pair records), calibrated on
-/// measured peak RSS (2D, 32 neighbours: SSPH 1.3 KB, GSPH 2.3 KB), plus CSV text per output.
+/// Rough bytes per particle of a run (state, neighbour lists, pair records), from measured
+/// peak RSS: SSPH 3.5 KB in 2D with 32 neighbours (KH n = 512), 16.9 KB in 3D with 128
+/// (Sedov 64^3); GSPH about 1.9 times SSPH.
 fn bytes_per_particle(dim: usize, scheme: SchemeKind, neighbours: f64) -> f64 {
-    let per_neighbour = match scheme {
-        SchemeKind::Gsph => 70.0,
-        _ => 35.0,
-    } * if dim == 3 { 1.3 } else { 1.0 };
-    400.0 + neighbours * per_neighbour
+    let per_neighbour = if dim == 3 { 130.0 } else { 100.0 };
+    let scheme_factor = if scheme == SchemeKind::Gsph { 1.9 } else { 1.0 };
+    400.0 + neighbours * per_neighbour * scheme_factor
 }
 
 /// MemAvailable of /proc/meminfo in bytes (None where there is no such file).
@@ -467,6 +466,12 @@ fn run_dim<const D: usize>(
         Ok(())
     };
     while done.next_stop < stops.len() {
+        if let Some(sig) = interrupt::requested() {
+            // asked to stop on reaching a stop time: checkpoint here, not after another step
+            save(&sim, &done, wall)?;
+            interrupted = Some(sig);
+            break;
+        }
         let (t_stop, is_output) = stops[done.next_stop];
         let clock = Instant::now();
         let result = sim.advance_until(t_stop, &mut |s| {

@@ -297,7 +297,7 @@ fn random_step(max: u64) -> u64 {
 }
 
 #[test]
-fn a_run_interrupted_at_a_random_step_resumes_bit_for_bit_in_1d_and_2d() {
+fn a_run_interrupted_at_a_random_step_resumes_bit_for_bit_in_1d_2d_and_3d() {
     let d = scratch("random-resume");
     for (problem, n, scheme, extra, steps) in [
         ("sod", "200", "gsph", vec!["--gradient", "i-ia"], 90),
@@ -310,6 +310,7 @@ fn a_run_interrupted_at_a_random_step_resumes_bit_for_bit_in_1d_and_2d() {
             vec!["--t-end", "0.3", "--limiter", "superbee"],
             25,
         ),
+        ("sedov", "10", "ssph", vec!["--gradient", "i-ia"], 6),
     ] {
         let k = random_step(steps);
         let mut base = vec!["run", problem, "--n", n, "--scheme", scheme];
