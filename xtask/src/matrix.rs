@@ -30,7 +30,7 @@ use crate::interrupt;
 use crate::record::{
     RunRecord, RunSpec, code_version, read_record, workspace_root, write_atomic, write_json,
 };
-use crate::run::{self, CHECKPOINT, RunOptions, execute};
+use crate::run::{self, RunOptions, execute};
 
 /// Resolution preset; each problem names its own `n` for each (`Problem::resolutions`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -451,20 +451,16 @@ impl Drop for CaseLock {
     }
 }
 
-/// The checkpoint of an interrupted run of this case in `dir`, if one is there.
+/// Whether `dir` (or its staging directory) holds a checkpoint of an interrupted run of this
+/// case, found where `run --resume` looks.
 fn resumable(dir: &Path, case: &Case) -> bool {
-    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned());
-    let staging = dir.with_file_name(format!(".{}.partial", name.unwrap_or_default()));
-    [staging.join(CHECKPOINT), dir.join(CHECKPOINT)]
-        .iter()
-        .filter(|p| p.is_file())
-        .any(|p| {
-            Checkpoint::read(p).is_ok_and(|c| {
-                case.options(0, false)
-                    .spec()
-                    .is_ok_and(|s| s == c.header.spec)
-            })
+    run::Dirs::locate(dir).is_ok_and(|(_, p)| {
+        Checkpoint::read(&p).is_ok_and(|c| {
+            case.options(0, false)
+                .spec()
+                .is_ok_and(|s| s == c.header.spec)
         })
+    })
 }
 
 /// Run one case into `dir` (continuing its checkpoint where there is one), never panicking

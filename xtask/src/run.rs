@@ -276,7 +276,7 @@ impl Dirs {
     }
 
     /// Directories and the checkpoint of an interrupted run of `out` (nothing is moved yet).
-    fn locate(out: &Path) -> Result<(Self, PathBuf)> {
+    pub fn locate(out: &Path) -> Result<(Self, PathBuf)> {
         let (out, staging) = Self::staging_of(out)?;
         // the staging one first: a run stopped before its directory was swapped in
         let found = [staging.join(CHECKPOINT), out.join(CHECKPOINT)]
