@@ -6,6 +6,7 @@ mod interrupt;
 mod matrix;
 mod record;
 mod run;
+mod snapshot_file;
 mod verify;
 
 use clap::{Parser, Subcommand};
@@ -103,6 +104,10 @@ struct RunArgs {
     /// instead of the problem's output times.
     #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = args::positive_int)]
     outputs: Option<usize>,
+    /// Snapshot files: csv, or npz (NumPy, one array per CSV column, plus the time `t`;
+    /// `numpy.load(f)["rho"]`). Default: npz above 100,000 particles, else csv.
+    #[arg(long, value_enum)]
+    format: Option<snapshot_file::Format>,
     /// Threads (0 = all cores). Results do not depend on it.
     #[arg(long, default_value_t = 0, allow_negative_numbers = true, value_parser = args::count)]
     threads: usize,
@@ -120,7 +125,7 @@ struct RunArgs {
     /// the checkpoint; only --threads and --checkpoint-every may be given).
     #[arg(long, value_name = "DIR", conflicts_with_all = [
         "problem", "scheme", "gradient", "limiter", "ia_gradh", "gsph_gradh", "kappa_max", "n",
-        "neighbours", "kernel", "t_end", "outputs", "out", "force",
+        "neighbours", "kernel", "t_end", "outputs", "format", "out", "force",
     ])]
     resume: Option<PathBuf>,
     /// Test hook: act as if SIGINT arrived during step K.
@@ -216,6 +221,7 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
             kernel: a.kernel.parse::<KernelKind>()?,
             t_end: a.t_end,
             outputs: a.outputs,
+            format: a.format,
             threads: a.threads,
             progress: true,
             checkpoint_every: a.checkpoint_every,

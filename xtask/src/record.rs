@@ -7,8 +7,6 @@ use std::fs;
 use std::io::Write;
 use std::path::Path;
 
-use sph::Snapshot;
-
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct RunSpec {
     pub problem: String,
@@ -35,6 +33,14 @@ pub struct RunSpec {
     /// IA condition-number limit above which a particle uses the kernel gradient.
     #[serde(default)]
     pub kappa_max: f64,
+    /// Snapshot file format, "csv" or "npz" (`--format`; by default npz above 100,000
+    /// particles).
+    #[serde(default = "csv_format")]
+    pub snapshot_format: String,
+}
+
+fn csv_format() -> String {
+    "csv".into()
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -128,28 +134,6 @@ pub fn read_record(path: &Path) -> Result<RunRecord> {
         fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     serde_json::from_str(&text)
         .with_context(|| format!("{} is not a valid run record", path.display()))
-}
-
-/// Snapshot as CSV: `x[,y[,z]],vx[,vy[,vz]],m,rho,p,u,h,tag`, full precision (shortest round-trip).
-pub fn snapshot_csv<const D: usize>(s: &Snapshot<D>) -> Result<Vec<u8>> {
-    let axes = ["x", "y", "z"];
-    let mut header: Vec<String> = axes[..D].iter().map(|a| a.to_string()).collect();
-    header.extend(axes[..D].iter().map(|a| format!("v{a}")));
-    header.extend(["m", "rho", "p", "u", "h", "tag"].map(String::from));
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(&header)?;
-    let mut row: Vec<String> = Vec::with_capacity(header.len());
-    for i in 0..s.len() {
-        row.clear();
-        row.extend(s.x[i].iter().map(|c| c.to_string()));
-        row.extend(s.v[i].iter().map(|c| c.to_string()));
-        for v in [s.m[i], s.rho[i], s.p[i], s.u[i], s.h[i]] {
-            row.push(v.to_string());
-        }
-        row.push(s.tag[i].to_string());
-        w.write_record(&row)?;
-    }
-    w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))
 }
 
 /// Exact curves as CSV: the abscissa, then the named columns, full precision.

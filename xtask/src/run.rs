@@ -13,9 +13,10 @@ use sph::{GradientKind, KernelKind, LimiterKind, SchemeKind, Simulation, SolverC
 use crate::checkpoint::{self, Checkpoint, Header, Progress};
 use crate::interrupt;
 use crate::record::{
-    FailureRecord, RunRecord, RunSpec, code_version, profiles_csv, read_record, snapshot_csv,
-    write_atomic, write_json,
+    FailureRecord, RunRecord, RunSpec, code_version, profiles_csv, read_record, write_atomic,
+    write_json,
 };
+use crate::snapshot_file::{self, Format};
 
 /// What to run; validated choices only.
 #[derive(Clone, Debug)]
@@ -38,6 +39,8 @@ pub struct RunOptions {
     pub t_end: Option<f64>,
     /// K evenly spaced snapshots plus the end (None: the problem's output times).
     pub outputs: Option<usize>,
+    /// Snapshot file format (None: npz above 100,000 particles, else CSV).
+    pub format: Option<Format>,
     pub threads: usize,
     /// Show a progress bar (only drawn on a terminal).
     pub progress: bool,
@@ -72,6 +75,7 @@ impl RunOptions {
             n,
             t_end: None,
             outputs: None,
+            format: None,
             threads: 0,
             progress: false,
             checkpoint_every: None,
@@ -90,6 +94,7 @@ impl RunOptions {
             kernel: spec.kernel.parse()?,
             t_end: Some(spec.t_end),
             outputs: spec.outputs,
+            format: Some(spec.snapshot_format.parse()?),
             ..Self::new(
                 &spec.problem,
                 spec.scheme.parse()?,
@@ -162,6 +167,10 @@ impl RunOptions {
             ia_gradh: cfg.ia_gradh,
             gsph_gradh: cfg.gsph_gradh,
             kappa_max: cfg.kappa_max,
+            snapshot_format: self
+                .format
+                .unwrap_or_else(|| Format::default_for(problem.particle_count(self.n)))
+                .to_string(),
         })
     }
 }
@@ -209,10 +218,10 @@ pub fn resume(
     problems::with_problem!(&problem, p => run_dim(p.as_ref(), &opts, Some(dirs), Some(ckpt)))
 }
 
-/// File name shared by a snapshot and its exact curves: output index, then the time at full
+/// File stem shared by a snapshot and its exact curves: output index, then the time at full
 /// precision, so that names are unique and sort in time order.
-fn output_name(k: usize, t: f64) -> String {
-    format!("{k:04}-t{t}.csv")
+fn output_stem(k: usize, t: f64) -> String {
+    format!("{k:04}-t{t}")
 }
 
 pub const CHECKPOINT: &str = "checkpoint.bin";
@@ -414,6 +423,7 @@ fn run_dim<const D: usize>(
     });
     let cfg = opts.config();
     let spec = opts.spec_dim(problem)?;
+    let format: Format = spec.snapshot_format.parse()?;
     if let Some(c) = &resume {
         ensure!(
             c.header.spec == spec && c.header.solver == "sph",
@@ -524,12 +534,15 @@ fn run_dim<const D: usize>(
             metrics.retain(|_, v| v.is_finite());
         }
         if is_output && let Some(d) = &dirs {
-            let name = output_name(done.snapshots.len(), t_stop);
-            let rel = format!("snapshots/{name}");
-            write_atomic(&d.staging.join(&rel), &snapshot_csv(&snap)?)?;
+            let stem = output_stem(done.snapshots.len(), t_stop);
+            let rel = format!("snapshots/{stem}.{format}");
+            write_atomic(
+                &d.staging.join(&rel),
+                &snapshot_file::encode(&snap, format)?,
+            )?;
             done.snapshots.push(rel);
             if let Some(prof) = problem.exact(t_stop, EXACT_SAMPLES) {
-                let rel = format!("exact/{name}");
+                let rel = format!("exact/{stem}.csv");
                 write_atomic(&d.staging.join(&rel), &profiles_csv(&prof)?)?;
                 done.exact.push(rel);
             }

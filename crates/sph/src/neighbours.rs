@@ -52,12 +52,19 @@ const GAP_SAFETY: f64 = 1e-6;
 /// Relative margin on a search reach (covers the rounding of `d^2` and of the square root that
 /// trims the axis-0 extent of a row of cells).
 const REACH_SAFETY: f64 = 1e-6;
-/// Radius ratio (largest over smallest) above which [`build_lists`] uses the directed search.
-/// Measured on smoothly stretched lattices (instruction and branch-miss counts), the directed
-/// search breaks even around a ratio of 1.5 in 1D, 2.5 in 2D and 2 in 3D (part of its cost:
-/// its cells no longer match the caller's cell ordering, so lists need sorting); 3 leaves a
-/// margin and keeps nearly uniform inputs on the symmetric search.
-const DIRECTED_RATIO: f64 = 3.0;
+/// Ratio of the largest radius to the typical one (the D-th power mean, the radius whose
+/// reach volume is the mean reach volume) above which [`build_lists`] uses the directed
+/// search. The symmetric search costs each particle the largest reach volume, the directed
+/// one about its own, so the typical radius (not the smallest) is the right scale: a Sedov
+/// blast, where a few hot particles have three times the radius of the rest, took 60 % of its
+/// run time in a symmetric search that scanned the whole box for every particle. Measured on
+/// smoothly stretched lattices (instruction and branch-miss counts), the directed search
+/// breaks even at a largest-to-smallest ratio of 1.5 in 1D, 2.5 in 2D and 2 in 3D, that is
+/// a largest-to-typical ratio of about 1.2, 1.4 and 1.3 (part of its cost: its cells no
+/// longer match the caller's cell ordering, so lists need sorting); 1.5 is where the old
+/// largest-to-smallest threshold of 3 put such lattices, and keeps nearly uniform inputs on
+/// the symmetric search.
+const DIRECTED_RATIO: f64 = 1.5;
 /// Directed search: quantile of the positive radii that sets the cell edge ...
 const EDGE_QUANTILE: f64 = 0.1;
 /// ... times this factor, per dimension (measured: in 1D a row is one contiguous scan, so
@@ -995,18 +1002,19 @@ struct Plan {
 
 impl Plan {
     /// Symmetric search with cells of the largest radius when the radii are nearly uniform
-    /// (`rmax <= DIRECTED_RATIO * rmin`), else directed search with cells of a low quantile of
-    /// the positive radii. `rmin`, `rmax` are the extreme radii with negative/NaN ones as 0.
+    /// (`rmax <= DIRECTED_RATIO * typical`, see [`DIRECTED_RATIO`]), else directed search with
+    /// cells of a low quantile of the positive radii. `rmin`, `rmax` are the extreme radii
+    /// with negative/NaN ones as 0.
     fn choose<const D: usize>(radius: &[f64], rmin: f64, rmax: f64, select: &mut Vec<f64>) -> Self {
         let symmetric = Self {
             edge: rmax * (1.0 + EDGE_SAFETY),
             directed: false,
         };
-        if !(rmax > DIRECTED_RATIO * rmin) {
+        if !(rmax > rmin) {
             return symmetric;
         }
-        // A fixed sample (every `step`-th particle) is enough for a quantile that only sets
-        // the cell size.
+        // A fixed sample (every `step`-th particle) is enough for a plan choice and for a
+        // quantile that only sets the cell size.
         let step = radius.len().div_ceil(QUANTILE_SAMPLE).max(1);
         select.clear();
         select.extend(
@@ -1017,6 +1025,12 @@ impl Plan {
                 .filter(|r| *r > 0.0 && r.is_finite()),
         );
         if select.is_empty() {
+            return symmetric;
+        }
+        let mean_volume =
+            select.iter().map(|r| r.powi(D as i32)).sum::<f64>() / select.len() as f64;
+        let typical = mean_volume.powf(1.0 / D as f64);
+        if !(rmax > DIRECTED_RATIO * typical) {
             return symmetric;
         }
         let k = ((select.len() - 1) as f64 * EDGE_QUANTILE) as usize;
@@ -2193,6 +2207,12 @@ mod tests {
         let r: Vec<f64> = (0..1000).map(|i| 0.01 * (1.0 + (i % 10) as f64)).collect();
         let p = choose(&r, &mut select);
         assert!(p.directed && p.edge <= 0.02 * EDGE_FACTOR[1], "{p:?}");
+        // A few large radii among uniform ones (a blast's hot bubble): directed, although the
+        // largest is less than three times the smallest.
+        let mut r = vec![0.1; 1000];
+        r[500] = 0.29;
+        let p = choose(&r, &mut select);
+        assert!(p.directed && p.edge == 0.1 * EDGE_FACTOR[1], "{p:?}");
         // Zero and NaN radii make the ratio infinite; the quantile ignores them.
         let p = choose(&[0.0, f64::NAN, 0.5, 0.5, f64::INFINITY], &mut select);
         assert!(p.directed && p.edge == 0.5 * EDGE_FACTOR[1], "{p:?}");
