@@ -99,6 +99,24 @@ fn vertex(a: f64, b: f64, c: f64) -> f64 {
     }
 }
 
+/// The metrics formed from the radial profiles (all but `energy_err` and `profile_bins`).
+const PROFILE_METRICS: [&str; 14] = [
+    "l1_rho",
+    "l1_vr",
+    "l1_p",
+    "r_shock_exact",
+    "r_shock_peak",
+    "r_shock_peak_err",
+    "r_shock_half",
+    "r_shock_half_err",
+    "rho_peak",
+    "rho_peak_ratio",
+    "rho_max",
+    "u_inner",
+    "u_inner_exact",
+    "u_inner_rel_err",
+];
+
 impl Problem<3> for Sedov {
     fn name(&self) -> &'static str {
         "sedov"
@@ -202,6 +220,8 @@ impl Problem<3> for Sedov {
         ]);
         let t = snap.t;
         if t.is_nan() || t <= 0.0 {
+            // no blast yet: the names still, so that bounds on them can be checked
+            m.extend(PROFILE_METRICS.map(|k| (k.to_string(), f64::NAN)));
             return m;
         }
         let big_r = self.exact.shock_radius(t);

@@ -167,6 +167,10 @@ fn the_exact_solution_measures_zero_profile_error() {
         metrics["u_inner_exact"]
     );
     println!("{metrics:?}");
+    // t = 0 (before the blast) names the same metrics, so bounds files can be checked on it
+    let start = state_snapshot(s.gamma, 0.0, x, &m, |x| s.exact_state(x, t));
+    let names_then: Vec<_> = s.measure(&start, &start).into_keys().collect();
+    assert_eq!(names_then, metrics.keys().cloned().collect::<Vec<_>>());
     // the exact profiles: ambient beyond R, rho2 just behind it
     let prof = s.exact(t, 120).unwrap();
     assert_eq!(prof.x.len(), 120);

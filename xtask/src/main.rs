@@ -4,6 +4,7 @@ mod checkpoint;
 mod exact;
 mod interrupt;
 mod matrix;
+mod measure;
 mod record;
 mod run;
 mod snapshot_file;
@@ -55,6 +56,12 @@ enum Cmd {
     },
     /// Run the scheme x gradient x limiter matrix over problems (resumable; finished runs are skipped)
     Matrix(matrix::MatrixArgs),
+    /// Recompute a stored run's metrics from its snapshot files (CSV or npz) and compare
+    /// them with its run.json (exit 1 if any differs).
+    Measure {
+        /// A run directory (what `run --out` wrote).
+        dir: PathBuf,
+    },
     /// Print exact solutions as CSV on stdout.
     Exact {
         #[command(subcommand)]
@@ -293,6 +300,7 @@ fn main() -> ExitCode {
             &bounds.unwrap_or_else(|| record::workspace_root().join("reference/verify.json")),
         ),
         Cmd::Matrix(args) => matrix::matrix(args),
+        Cmd::Measure { dir } => measure::measure(&dir),
         Cmd::Exact { which } => exact::exact(which).map(|()| ExitCode::SUCCESS),
     };
     match result {

@@ -898,6 +898,7 @@ mod tests {
             snapshots: vec![],
             exact: vec![],
             checkpoint: None,
+            peak_rss_bytes: None,
         }
     }
 

@@ -98,6 +98,10 @@ pub struct RunRecord {
     /// For an interrupted run: the checkpoint that `cargo xtask run --resume DIR` continues.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checkpoint: Option<String>,
+    /// Peak resident memory of the process at the end of the run (the whole process: in a
+    /// matrix with `--jobs` > 1 it is shared by the cases run at once).
+    #[serde(default)]
+    pub peak_rss_bytes: Option<u64>,
 }
 
 /// Write `bytes` to `path` through a temporary sibling and a rename, so that readers never see

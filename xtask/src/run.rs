@@ -396,6 +396,14 @@ fn check_memory(particles: f64, dim: usize, scheme: SchemeKind, neighbours: f64)
 const GIB: f64 = 1024.0 * 1024.0 * 1024.0;
 
 /// Cores a run with `threads` pool threads actually has.
+/// The process's peak resident memory so far (Linux `VmHWM`), None where it cannot be read.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let status = fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
 pub fn cores_used(threads: usize) -> usize {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     threads.clamp(1, cores)
@@ -598,6 +606,7 @@ fn run_dim<const D: usize>(
         snapshots: done.snapshots,
         exact: done.exact,
         checkpoint: interrupted.map(|_| CHECKPOINT.to_string()),
+        peak_rss_bytes: peak_rss_bytes(),
     };
     if let Some(d) = &dirs {
         if interrupted.is_none() {

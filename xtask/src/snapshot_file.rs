@@ -149,13 +149,27 @@ fn npz_bytes<const D: usize>(s: &Snapshot<D>) -> Result<Vec<u8>> {
     Ok(npz.finish()?.into_inner())
 }
 
+/// The time in a snapshot file name, `KKKK-t<T>.<ext>` (CSV files carry it nowhere else).
+pub fn time_in_name(path: &Path) -> Option<f64> {
+    let stem = path.file_stem()?.to_str()?;
+    stem.split_once("-t")?.1.parse().ok()
+}
+
 /// Read a snapshot written by [`encode`], choosing the format by the extension. The time is
-/// `t` for CSV (it is in the file name, not the file) and the stored one for npz.
-pub fn read<const D: usize>(path: &Path, t: f64) -> Result<Snapshot<D>> {
+/// the stored one for npz and the one in the file name for CSV.
+pub fn read<const D: usize>(path: &Path) -> Result<Snapshot<D>> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
     let what = || format!("{} is not a {D}D snapshot", path.display());
     match Format::of_path(path)? {
-        Format::Csv => read_csv::<D>(&bytes, t).with_context(what),
+        Format::Csv => {
+            let t = time_in_name(path).with_context(|| {
+                format!(
+                    "{}: a CSV snapshot's name gives its time, KKKK-t<T>.csv",
+                    path.display()
+                )
+            })?;
+            read_csv::<D>(&bytes, t).with_context(what)
+        }
         Format::Npz => read_npz::<D>(&bytes).with_context(what),
     }
 }
@@ -258,9 +272,9 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let mut back = Vec::new();
         for f in [Format::Csv, Format::Npz] {
-            let path = dir.join(format!("s.{f}"));
+            let path = dir.join(format!("0003-t{}.{f}", s.t));
             std::fs::write(&path, encode(&s, f).unwrap()).unwrap();
-            back.push(read::<D>(&path, s.t).unwrap());
+            back.push(read::<D>(&path).unwrap());
         }
         std::fs::remove_dir_all(&dir).unwrap();
         assert_eq!(bits(&back[0]), bits(&s), "csv");
@@ -275,14 +289,36 @@ mod tests {
     }
 
     #[test]
+    fn npz_is_the_default_above_a_hundred_thousand_particles() {
+        use crate::run::RunOptions;
+        use sph::{GradientKind, SchemeKind};
+        let format = |problem: &str, n: usize| {
+            RunOptions::new(problem, SchemeKind::Ssph, GradientKind::Std, None, n)
+                .spec()
+                .unwrap()
+                .snapshot_format
+        };
+        assert_eq!(format("sedov", 32), "csv"); // 32,768 particles
+        assert_eq!(format("sedov", 64), "npz"); // 262,144
+        assert_eq!(format("blob", 2), "csv"); // 24,309
+        assert_eq!(format("blob", 4), "npz"); // 194,328
+        assert_eq!(format("kh", 512), "npz"); // 196,608
+        let forced = RunOptions {
+            format: Some(Format::Csv),
+            ..RunOptions::new("blob", SchemeKind::Ssph, GradientKind::Std, None, 4)
+        };
+        assert_eq!(forced.spec().unwrap().snapshot_format, "csv");
+    }
+
+    #[test]
     fn broken_files_are_refused_with_the_reason() {
         let dir = std::env::temp_dir().join(format!("sphbench-bad-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let s = sample::<2>(5);
         let cases: Vec<(&str, Vec<u8>, &str)> = vec![
-            ("wrong-dim.csv", encode(&s, Format::Csv).unwrap(), "columns"),
+            ("0001-t0.5.csv", encode(&s, Format::Csv).unwrap(), "columns"),
             (
-                "text.csv",
+                "0002-t0.5.csv",
                 b"x,vx,m,rho,p,u,h,tag\n1,2,3,4,5,6,7,oops\n".to_vec(),
                 "tag",
             ),
@@ -291,12 +327,17 @@ mod tests {
                 encode(&s, Format::Npz).unwrap()[..200].to_vec(),
                 "snapshot",
             ),
-            ("s.dat", vec![], ".csv or .npz"),
+            ("0003-t0.5.dat", vec![], ".csv or .npz"),
+            (
+                "nameless.csv",
+                b"x,vx,m,rho,p,u,h,tag\n".to_vec(),
+                "KKKK-t<T>",
+            ),
         ];
         for (name, bytes, needle) in cases {
             let path = dir.join(name);
             std::fs::write(&path, bytes).unwrap();
-            let e = format!("{:#}", read::<1>(&path, 0.0).unwrap_err());
+            let e = format!("{:#}", read::<1>(&path).unwrap_err());
             assert!(e.contains(needle), "{name}: {e}");
         }
         std::fs::remove_dir_all(&dir).unwrap();

@@ -27,6 +27,9 @@ struct Case {
     /// GSPH limiter; absent for other schemes.
     limiter: Option<String>,
     n: usize,
+    /// End time, when not the problem's (a short run of an expensive scene).
+    #[serde(default)]
+    t_end: Option<f64>,
     /// Part of the quick (CI) set.
     quick: bool,
     /// Upper bounds on metrics.
@@ -57,20 +60,31 @@ struct Claim {
     rationale: String,
 }
 
-/// What identifies a run of the verification set.
-type Key = (String, String, String, Option<String>, usize);
+/// What identifies a run of the verification set: problem, scheme, gradient, limiter, n and
+/// the end time's bits (None: the problem's).
+type Key = (String, String, String, Option<String>, usize, Option<u64>);
 
 fn label(k: &Key) -> String {
-    match &k.3 {
+    let mut s = match &k.3 {
         Some(l) => format!("{}-{}-{}-{l}-n{}", k.0, k.1, k.2, k.4),
         None => format!("{}-{}-{}-n{}", k.0, k.1, k.2, k.4),
+    };
+    if let Some(t) = k.5 {
+        s += &format!("-t{}", f64::from_bits(t));
     }
+    s
 }
 
 /// The options of a run, checked without running it.
 fn options(k: &Key) -> Result<RunOptions> {
+    let t_end = k.5.map(f64::from_bits);
+    anyhow::ensure!(
+        t_end.is_none_or(|t| t.is_finite() && t > 0.0),
+        "t_end must be a positive number"
+    );
     let opts = RunOptions {
         progress: true,
+        t_end,
         ..RunOptions::new(
             &k.0,
             k.1.parse()?,
@@ -162,6 +176,7 @@ impl Case {
             self.gradient.clone(),
             self.limiter.clone(),
             self.n,
+            self.t_end.map(f64::to_bits),
         )
     }
 }
@@ -174,6 +189,7 @@ impl Claim {
             self.gradient.clone(),
             self.limiter.clone(),
             n,
+            None,
         )
     }
 }

@@ -834,3 +834,57 @@ fn a_numerical_failure_is_one_line_on_stderr_and_a_record() {
             .contains("internal energy")
     );
 }
+
+#[test]
+fn npz_and_csv_snapshots_measure_back_to_the_recorded_metrics() {
+    let d = scratch("formats");
+    for format in ["npz", "csv"] {
+        let args = [
+            "run",
+            "sedov",
+            "--n",
+            "10",
+            "--t-end",
+            "0.002",
+            "--outputs",
+            "2",
+            "--format",
+            format,
+            "--threads",
+            "1",
+            "--out",
+            format,
+        ];
+        let o = run(&args, &d);
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        let dir = d.join(format);
+        assert_eq!(record(&dir)["spec"]["snapshot_format"], format);
+        let files = listed_snapshots(&dir);
+        assert_eq!(files.len(), 3);
+        assert!(
+            files.iter().all(|f| f.ends_with(&format!(".{format}"))),
+            "{files:?}"
+        );
+        assert_eq!(snapshot_files(&dir), files);
+        let m = run(&["measure", format], &d);
+        assert_eq!(code(&m), 0, "{}{}", stdout(&m), stderr(&m));
+        assert!(
+            stdout(&m).contains("reproduced bit for bit"),
+            "{}",
+            stdout(&m)
+        );
+    }
+    // a snapshot that is not what the record says: measured, and the difference reported
+    let list = listed_snapshots(&d.join("npz"));
+    fs::copy(
+        d.join("npz").join(&list[1]),
+        d.join("npz").join(list.last().unwrap()),
+    )
+    .unwrap();
+    let m = run(&["measure", "npz"], &d);
+    assert_eq!(code(&m), 1, "{}", stdout(&m));
+    assert!(stdout(&m).contains("differs"));
+    // a broken file is an error naming it, not a panic
+    fs::write(d.join("npz").join(&list[0]), b"PK\x03\x04 not really").unwrap();
+    assert_refused(&run(&["measure", "npz"], &d), &list[0]);
+}

@@ -1572,6 +1572,20 @@ mod tests {
         matches_brute_force::<3>(&cases, 1500, 0.08, 3);
     }
 
+    /// The symmetric search, whatever the radii (cells of the largest radius).
+    fn check_symmetric<const D: usize>(
+        x: &[Vector<D>],
+        radius: &[f64],
+        domain: &Domain<D>,
+    ) -> (CellGrid<D>, NeighbourList) {
+        let rmax = radius.iter().fold(0.0f64, |a, &r| a.max(r));
+        let plan = Plan {
+            edge: rmax * (1.0 + EDGE_SAFETY),
+            directed: false,
+        };
+        check_plan(x, radius, domain, plan)
+    }
+
     /// Periodic axes with only one to four cells (radius up to half the box), where a naive
     /// -1/0/+1 stencil would visit a cell twice and per-cell image shifts would be ambiguous.
     #[test]
@@ -1597,7 +1611,7 @@ mod tests {
                 for ri in &mut r {
                     *ri = ri.min(rmax);
                 }
-                let (grid, _) = check(&x, &r, &d);
+                let (grid, _) = check_symmetric(&x, &r, &d);
                 let m = grid.dims();
                 assert!(m[0] <= 5 && m[1] <= 10, "{m:?}");
                 assert_eq!(grid.exact_images, !at_hi && m.iter().all(|&m| m >= 5));
@@ -1611,7 +1625,7 @@ mod tests {
         for rmax in [1.0, 0.9, 0.7, 0.6, 0.45] {
             for at_hi in [true, false] {
                 let (x, r) = cloud(300, &d1, rmax / 3.0, 8, at_hi);
-                let (grid, _) = check(&x, &r, &d1);
+                let (grid, _) = check_symmetric(&x, &r, &d1);
                 assert!(grid.dims()[0] <= 4);
             }
         }
@@ -1623,7 +1637,7 @@ mod tests {
         for rmax in [0.5, 0.4, 0.3] {
             for at_hi in [true, false] {
                 let (x, r) = cloud(400, &d2, rmax / 3.0, 9, at_hi);
-                let (grid, _) = check(&x, &r, &d2);
+                let (grid, _) = check_symmetric(&x, &r, &d2);
                 assert!(grid.dims()[0] <= 3);
             }
         }
