@@ -395,7 +395,6 @@ fn check_memory(particles: f64, dim: usize, scheme: SchemeKind, neighbours: f64)
 
 const GIB: f64 = 1024.0 * 1024.0 * 1024.0;
 
-/// Cores a run with `threads` pool threads actually has.
 /// The process's peak resident memory so far (Linux `VmHWM`), None where it cannot be read.
 pub fn peak_rss_bytes() -> Option<u64> {
     let status = fs::read_to_string("/proc/self/status").ok()?;
@@ -404,6 +403,7 @@ pub fn peak_rss_bytes() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// Cores a run with `threads` pool threads actually has.
 pub fn cores_used(threads: usize) -> usize {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     threads.clamp(1, cores)
