@@ -75,9 +75,11 @@ fn recompute<const D: usize>(
         "the first snapshot is at t = {}, not 0",
         start.t
     );
-    let mut m = problem.measure(&end, &start);
     // series come from every series time, not only the stored snapshots: take the record's
-    m.extend(problem.series_metrics(&rec.series));
-    m.retain(|_, v| v.is_finite());
-    Ok(m)
+    Ok(crate::run::final_metrics(
+        problem,
+        &end,
+        &start,
+        &rec.series,
+    ))
 }

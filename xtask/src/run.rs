@@ -395,6 +395,20 @@ fn check_memory(particles: f64, dim: usize, scheme: SchemeKind, neighbours: f64)
 
 const GIB: f64 = 1024.0 * 1024.0 * 1024.0;
 
+/// A run's recorded metrics: those of its final snapshot and of its series, without the
+/// ones that could not be formed (JSON has no NaN).
+pub fn final_metrics<const D: usize>(
+    problem: &dyn Problem<D>,
+    end: &sph::Snapshot<D>,
+    start: &sph::Snapshot<D>,
+    series: &problems::Series,
+) -> problems::Metrics {
+    let mut m = problem.measure(end, start);
+    m.extend(problem.series_metrics(series));
+    m.retain(|_, v| v.is_finite());
+    m
+}
+
 /// The process's peak resident memory so far (Linux `VmHWM`), None where it cannot be read.
 pub fn peak_rss_bytes() -> Option<u64> {
     let status = fs::read_to_string("/proc/self/status").ok()?;
@@ -536,10 +550,7 @@ fn run_dim<const D: usize>(
             done.series.entry(k).or_default().push((snap.t, v));
         }
         if t_stop == t_end {
-            metrics = problem.measure(&snap, &start);
-            metrics.extend(problem.series_metrics(&done.series));
-            // JSON has no NaN: a metric that could not be formed is left out
-            metrics.retain(|_, v| v.is_finite());
+            metrics = final_metrics(problem, &snap, &start, &done.series);
         }
         if is_output && let Some(d) = &dirs {
             let stem = output_stem(done.snapshots.len(), t_stop);

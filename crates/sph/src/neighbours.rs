@@ -56,14 +56,14 @@ const REACH_SAFETY: f64 = 1e-6;
 /// reach volume is the mean reach volume) above which [`build_lists`] uses the directed
 /// search. The symmetric search costs each particle the largest reach volume, the directed
 /// one about its own, so the typical radius (not the smallest) is the right scale: a Sedov
-/// blast, where a few hot particles have three times the radius of the rest, took 60 % of its
-/// run time in a symmetric search that scanned the whole box for every particle. Measured on
-/// smoothly stretched lattices (instruction and branch-miss counts), the directed search
-/// breaks even at a largest-to-smallest ratio of 1.5 in 1D, 2.5 in 2D and 2 in 3D, that is
-/// a largest-to-typical ratio of about 1.2, 1.4 and 1.3 (part of its cost: its cells no
-/// longer match the caller's cell ordering, so lists need sorting); 1.5 is where the old
-/// largest-to-smallest threshold of 3 put such lattices, and keeps nearly uniform inputs on
-/// the symmetric search.
+/// 32^3 blast, whose few hot particles have the largest radii, spent 61 % of its run time in
+/// a symmetric search with cells of that radius (3 per axis: the whole box for every
+/// particle). Measured on smoothly stretched lattices (instruction and branch-miss counts),
+/// the directed search breaks even at a largest-to-smallest ratio of 1.5 in 1D, 2.5 in 2D and
+/// 2 in 3D (part of its cost: its cells no longer match the caller's cell ordering, so lists
+/// need sorting); for a linear stretch that is a largest-to-typical ratio of about 1.2, 1.4
+/// and 1.3. 1.5 is where the old largest-to-smallest threshold of 3 put such lattices, and
+/// keeps nearly uniform inputs on the symmetric search.
 const DIRECTED_RATIO: f64 = 1.5;
 /// Directed search: quantile of the positive radii that sets the cell edge ...
 const EDGE_QUANTILE: f64 = 0.1;
@@ -1001,15 +1001,20 @@ struct Plan {
 }
 
 impl Plan {
+    /// Symmetric search: cells of the largest radius `rmax`.
+    fn symmetric(rmax: f64) -> Self {
+        Self {
+            edge: rmax * (1.0 + EDGE_SAFETY),
+            directed: false,
+        }
+    }
+
     /// Symmetric search with cells of the largest radius when the radii are nearly uniform
     /// (`rmax <= DIRECTED_RATIO * typical`, see [`DIRECTED_RATIO`]), else directed search with
     /// cells of a low quantile of the positive radii. `rmin`, `rmax` are the extreme radii
     /// with negative/NaN ones as 0.
     fn choose<const D: usize>(radius: &[f64], rmin: f64, rmax: f64, select: &mut Vec<f64>) -> Self {
-        let symmetric = Self {
-            edge: rmax * (1.0 + EDGE_SAFETY),
-            directed: false,
-        };
+        let symmetric = Self::symmetric(rmax);
         if !(rmax > rmin) {
             return symmetric;
         }
@@ -1579,11 +1584,7 @@ mod tests {
         domain: &Domain<D>,
     ) -> (CellGrid<D>, NeighbourList) {
         let rmax = radius.iter().fold(0.0f64, |a, &r| a.max(r));
-        let plan = Plan {
-            edge: rmax * (1.0 + EDGE_SAFETY),
-            directed: false,
-        };
-        check_plan(x, radius, domain, plan)
+        check_plan(x, radius, domain, Plan::symmetric(rmax))
     }
 
     /// Periodic axes with only one to four cells (radius up to half the box), where a naive
