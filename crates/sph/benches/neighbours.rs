@@ -94,15 +94,14 @@ fn ball_in_lattice() -> (Vec<Vector<3>>, Vec<f64>, Domain<3>) {
     (x, r, domain)
 }
 
-/// Reorder particles by the cells of a grid with edge = the largest radius, as the solver does.
+/// Reorder particles by the cells of the search for these radii, as the solver does.
 fn cell_ordered<const D: usize>(
     x: Vec<Vector<D>>,
     r: Vec<f64>,
     domain: &Domain<D>,
 ) -> (Vec<Vector<D>>, Vec<f64>) {
     let mut grid = CellGrid::<D>::new();
-    let rmax = r.iter().copied().fold(0.0, f64::max);
-    grid.build(&x, rmax, domain);
+    grid.build_for(&x, &r, domain);
     let order = grid.cell_order();
     (
         order.iter().map(|&i| x[i as usize]).collect(),

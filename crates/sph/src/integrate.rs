@@ -153,8 +153,12 @@ pub struct Counters {
     pub first_order_pairs: u64,
 }
 
-/// Ratio of the neighbour search radius to the last smoothing length.
-const SEARCH_FACTOR: f64 = 1.2;
+/// Ratio of the neighbour search radius to the last smoothing length: the margin lets h grow
+/// without a new search, and every candidate costs the search, the gather and the h solve.
+/// Measured (user s, one thread; new searches in brackets): Sedov 20^3 SSPH 10.2 (0) at 1.2,
+/// 8.6 (0) at 1.1, 9.0 (2) at 1.05; KH 64^2 to t = 0.5 and Sod 3200 alike within noise, Sod
+/// with 2 / 5 / 13 new searches in 1491 steps.
+const SEARCH_FACTOR: f64 = 1.1;
 /// Reorder particles by cell this often (steps) for memory locality.
 const REORDER_EVERY: u64 = 16;
 
@@ -604,12 +608,12 @@ impl<const D: usize> Simulation<D> {
         Ok(())
     }
 
-    /// Sort particles by grid cell so that neighbours sit close in memory.
+    /// Sort particles by the cells of the coming neighbour search, so that neighbours sit
+    /// close in memory and the lists come out of the cells ascending.
     fn reorder(&mut self) {
-        let hmax = self.h.iter().fold(0.0f64, |a, &b| a.max(b));
-        let (grid, x, domain) = (&mut self.grid, &self.x, &self.domain);
-        self.pool
-            .install(|| grid.build(x, SEARCH_FACTOR * hmax, domain));
+        self.reset_search();
+        let (grid, x, search, domain) = (&mut self.grid, &self.x, &self.search, &self.domain);
+        self.pool.install(|| grid.build_for(x, search, domain));
         let order: Vec<usize> = self.grid.cell_order().iter().map(|&i| i as usize).collect();
         fn permute<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
             let new: Vec<T> = order.iter().map(|&i| v[i]).collect();
@@ -635,9 +639,7 @@ impl<const D: usize> Simulation<D> {
     /// [`Self::density`] with the run's kernel.
     fn density_with<K: Kernel>(&mut self, kernel: K) -> Result<(), FailureReason> {
         let rmax = self.domain.max_periodic_radius();
-        for (s, &h) in self.search.iter_mut().zip(&self.h) {
-            *s = SEARCH_FACTOR * h;
-        }
+        self.reset_search();
         let disph = self.cfg.scheme == SchemeKind::Disph;
         // With the kernel operator and no reconstruction, grad v feeds only the Balsara switch
         // and needs nothing but i's own density: taken here, on the separations at hand.
@@ -771,6 +773,13 @@ impl<const D: usize> Simulation<D> {
             particle: i,
             detail: "search radius still too small after 8 enlargements".into(),
         })
+    }
+
+    /// Search radii from the current smoothing lengths.
+    fn reset_search(&mut self) {
+        for (s, &h) in self.search.iter_mut().zip(&self.h) {
+            *s = SEARCH_FACTOR * h;
+        }
     }
 
     /// Drop the candidates that do not interact at the solved h (r >= max(h_i, h_j)): every

@@ -4,17 +4,14 @@
 //! `|separation(x_i, x_j)| < max(radius_i, radius_j)`, with the minimum image on periodic axes
 //! (only the nearest image of a particle is ever considered).
 //!
-//! [`build_lists`] bins the particles into a [`CellGrid`] and gathers each particle's list from
-//! the cells within its search reach, in one of two ways chosen per call from the radii:
-//! - *symmetric* (radii nearly uniform): the cell edge is the largest radius, every particle
-//!   visits the cells within the largest radius and keeps `j` if `d < max(r_i, r_j)`;
-//! - *directed* (largest radius more than 3 times the smallest): the cell edge follows a low
-//!   quantile of the radii, each particle visits only the cells within its own radius and keeps
-//!   `j` if `d < r_i`. The pairs with `r_i <= d < r_j` that `j` finds but `i` does not ("one-way"
-//!   pairs) are collected on the side, transposed with a counting sort in source order, and
-//!   merged into the lists of their targets. Both sides evaluate the same bits for `d` (the
-//!   minimum image is symmetric), so the two parts of a list are disjoint and their union is the
-//!   relation exactly.
+//! [`build_lists`] bins the particles into a [`CellGrid`] whose cell edge is a fraction of a
+//! low quantile of the radii, and each particle visits only the cells within its own radius,
+//! keeping `j` if `d < r_i`. The pairs with `r_i <= d < r_j` that `j` finds but `i` does not
+//! ("one-way" pairs) are collected on the side, transposed with a counting sort in source order,
+//! and merged into the lists of their targets. Both sides evaluate the same bits for `d` (the
+//! minimum image is symmetric), so the two parts of a list are disjoint and their union is the
+//! relation exactly. Callers that keep particles in the order of [`CellGrid::build_for`] for the
+//! same radii get lists that come out of the cells already ascending.
 //!
 //! Per-particle gathers run in parallel over fixed chunks of particles, each chunk writing into
 //! its own reusable buffer; the sequential steps (prefix sums, transpose) run in particle order,
@@ -44,34 +41,22 @@ const CHUNK: usize = 256;
 const MAX_CELLS: usize = 10_000_000;
 /// Cells per particle allowed before the cell edge is enlarged.
 const CELLS_PER_PARTICLE: usize = 4;
-/// The cell edge is at least `max_radius * (1 + EDGE_SAFETY)`: the margin absorbs rounding in the
-/// binning, so a pair closer than the radius is never binned two cells apart.
-const EDGE_SAFETY: f64 = 1e-6;
 /// Margin (in cell units) on the distance to a stencil cell before the cell is skipped.
 const GAP_SAFETY: f64 = 1e-6;
 /// Relative margin on a search reach (covers the rounding of `d^2` and of the square root that
 /// trims the axis-0 extent of a row of cells).
 const REACH_SAFETY: f64 = 1e-6;
-/// Ratio of the largest radius to the typical one (the D-th power mean, the radius whose
-/// reach volume is the mean reach volume) above which [`build_lists`] uses the directed
-/// search. The symmetric search costs each particle the largest reach volume, the directed
-/// one about its own, so the typical radius (not the smallest) is the right scale: a Sedov
-/// 32^3 blast, whose few hot particles have the largest radii, spent 61 % of its run time in
-/// a symmetric search with cells of that radius (3 per axis: the whole box for every
-/// particle). Measured on smoothly stretched lattices (instruction and branch-miss counts),
-/// the directed search breaks even at a largest-to-smallest ratio of 1.5 in 1D, 2.5 in 2D and
-/// 2 in 3D (part of its cost: its cells no longer match the caller's cell ordering, so lists
-/// need sorting); for a linear stretch that is a largest-to-typical ratio of about 1.2, 1.4
-/// and 1.3. 1.5 is where the old largest-to-smallest threshold of 3 put such lattices, and
-/// keeps nearly uniform inputs on the symmetric search.
-const DIRECTED_RATIO: f64 = 1.5;
-/// Directed search: quantile of the positive radii that sets the cell edge ...
+/// Quantile of the positive radii that sets the cell edge ...
 const EDGE_QUANTILE: f64 = 0.1;
-/// ... times this factor, per dimension (measured: in 1D a row is one contiguous scan, so
-/// smaller cells just trim it closer; in 3D more cells per stencil cost more).
-const EDGE_FACTOR: [f64; 3] = [0.5, 1.0, 1.25];
-/// Directed search: up to this many cells per axis in reach, the cells are tabulated once per
-/// particle (else rows along axis 0 are trimmed to the reach one by one).
+/// ... times this factor. Small cells trim each particle's scan close to its sphere (cells of
+/// the largest radius scanned 27 such volumes in 3D); the cost per visited cell caps the gain.
+/// Measured (user time, median of 3, one thread, particles reordered by these cells) against
+/// the former choice (cells of the largest radius for nearly uniform radii, else 1.25 / 1.0 /
+/// 0.5 times the quantile in 3D / 2D / 1D): Sedov 20^3 SSPH 15.9 s -> 9.9 s at 0.5 (0.35:
+/// 10.2 s, 0.7: 12.8 s), KH 64^2 SSPH 18.6 s -> 16.6 s (0.35 alike), Sod 3200 unchanged (3.7 s).
+const EDGE_FACTOR: f64 = 0.5;
+/// Up to this many cells per axis in reach, the cells are tabulated once per particle (else
+/// rows along axis 0 are trimmed to the reach one by one).
 const STENCIL: usize = 5;
 /// Largest number of radii sampled for that quantile.
 const QUANTILE_SAMPLE: usize = 256;
@@ -129,7 +114,7 @@ pub struct CellGrid<const D: usize> {
     period: [f64; D],
     /// Domain `hi` on periodic axes (unused on open axes).
     upper: [f64; D],
-    /// Whether per-cell image shifts give the minimum image exactly (see [`CellGrid::build`]);
+    /// Whether per-cell image shifts give the minimum image exactly (see [`CellGrid::bin`]);
     /// otherwise the minimum image is evaluated per pair.
     exact_images: bool,
     /// `cell_start[c]..cell_start[c+1]` is cell c's range in `order`; length `cells + 1`.
@@ -193,8 +178,7 @@ impl<const D: usize> CellGrid<D> {
         self.dims
     }
 
-    /// Cell edge per axis of the last build (after [`CellGrid::build`], each `>= max_radius`
-    /// unless the axis has one cell; [`build_lists`] may bin with smaller cells).
+    /// Cell edge per axis of the last binning.
     pub fn cell_edge(&self) -> [f64; D] {
         self.edge
     }
@@ -204,17 +188,20 @@ impl<const D: usize> CellGrid<D> {
         self.dims.iter().product()
     }
 
-    /// Bin particles: cell edge >= `max_radius`. Counting sort into cells (cell-sorted index array
-    /// + cell start offsets).
+    /// Bin particles into the cells [`build_lists`] would use for these radii (to reorder
+    /// particle arrays by [`CellGrid::cell_order`], so that the next lists need no sorting).
+    pub fn build_for(&mut self, x: &[Vector<D>], radius: &[f64], domain: &Domain<D>) {
+        let rmax = radius.iter().fold(0.0f64, |a, &r| a.max(r));
+        let plan = Plan::choose(radius, rmax, &mut self.select);
+        self.bin(x, plan.edge, domain);
+    }
+
+    /// Bin particles into cells of edge at least `h`: counting sort into cells (cell-sorted
+    /// index array + cell start offsets).
     ///
     /// Bounds of the grid: the domain box on periodic axes, the particles' bounding box on open
     /// axes. The number of cells is kept at most `max(4 n, 64)` and at most 1e7 by enlarging the
     /// cell edge.
-    pub fn build(&mut self, x: &[Vector<D>], max_radius: f64, domain: &Domain<D>) {
-        self.bin(x, max_radius * (1.0 + EDGE_SAFETY), domain);
-    }
-
-    /// [`CellGrid::build`] with the smallest allowed cell edge `h` given directly.
     fn bin(&mut self, x: &[Vector<D>], h: f64, domain: &Domain<D>) {
         let n = x.len();
         assert!(
@@ -333,8 +320,7 @@ impl<const D: usize> CellGrid<D> {
             // cells either way on a periodic axis with m >= 2 R + 3 cells: a pair in cells c,
             // c+-r (r <= R) is < (R + 1) edges < L / 2 apart unless the step wraps, in which case
             // it is > L - (R + 1) edges > L / 2 apart, so the minimum image shifts by exactly one
-            // L. The symmetric search has R = 1 (5 cells); the directed search checks R per
-            // particle on top of this flag.
+            // L. The search checks R per particle on top of this flag.
             self.exact_images = !wrapped && (0..D).all(|k| !self.periodic[k] || self.dims[k] >= 5);
         }
 
@@ -398,144 +384,6 @@ impl<const D: usize> CellGrid<D> {
     #[inline]
     fn in_box(&self, k: usize, xk: f64) -> bool {
         xk >= self.origin[k] && xk < self.upper[k]
-    }
-
-    /// Cells to visit along axis `k` around coordinate `c`: ascending, no duplicates.
-    #[inline]
-    fn axis_stencil(&self, k: usize, c: usize) -> ([usize; 3], usize) {
-        let m = self.dims[k];
-        if self.periodic[k] {
-            match m {
-                1 => ([0, 0, 0], 1),
-                2 => ([0, 1, 0], 2),
-                _ if c == 0 => ([0, 1, m - 1], 3),
-                _ if c == m - 1 => ([0, m - 2, m - 1], 3),
-                _ => ([c - 1, c, c + 1], 3),
-            }
-        } else {
-            let lo = c.saturating_sub(1);
-            let hi = (c + 1).min(m - 1);
-            ([lo, lo + 1, lo + 2], hi - lo + 1)
-        }
-    }
-
-    /// Symmetric search: append the neighbours of particle `i` (at `xi`, squared radius `ri2`)
-    /// to `slab`, in the order the cells are visited (ascending cell id; ascending index within
-    /// a cell). The cell edge must be at least the largest radius (3^D stencil).
-    ///
-    /// `rmax2` is the largest squared radius of all particles: a stencil cell whose box is at
-    /// least that far from `xi` cannot hold a neighbour and is skipped (with a rounding margin).
-    /// With `IMAGES` the minimum image is a fixed shift per stencil cell (valid when
-    /// `self.exact_images`); without it, it is evaluated per pair by `metric`.
-    #[inline]
-    fn gather_symmetric<const IMAGES: bool>(
-        &self,
-        i: usize,
-        xi: &[f64; D],
-        ri2: f64,
-        rmax2: f64,
-        metric: &Metric<D>,
-        slab: &mut Slab,
-    ) {
-        let cell = self.cell_of[i] as usize;
-        let mut cand = [[0usize; 3]; D];
-        let mut ncand = [0usize; D];
-        // Squared distance from xi to the slab of each candidate cell, and the image shift that
-        // the minimum image applies to `xi - xj` for xj in that slab, per axis.
-        let mut gap2 = [[0.0f64; 3]; D];
-        let mut shift = [[0.0f64; 3]; D];
-        for k in 0..D {
-            let m = self.dims[k];
-            let c = (cell / self.strides[k]) % m;
-            (cand[k], ncand[k]) = self.axis_stencil(k, c);
-            // Position of xi inside its cell, in cell units (same arithmetic as the binning).
-            let t = (xi[k] - self.origin[k]) * self.inv_edge[k];
-            let frac = if self.periodic[k] && !self.in_box(k, xi[k]) {
-                t - floor_i64(t) as f64
-            } else {
-                t - c as f64
-            };
-            let below = if self.periodic[k] {
-                (c + m - 1) % m
-            } else {
-                c.wrapping_sub(1)
-            };
-            for q in 0..ncand[k] {
-                let cc = cand[k][q];
-                let gap = if cc == c {
-                    0.0
-                } else if self.periodic[k] && m == 2 {
-                    frac.min(1.0 - frac)
-                } else if cc == below {
-                    frac
-                } else {
-                    1.0 - frac
-                };
-                let g = (gap - GAP_SAFETY).max(0.0) * self.edge[k];
-                gap2[k][q] = g * g;
-                if IMAGES && self.periodic[k] {
-                    if c == 0 && cc == m - 1 {
-                        shift[k][q] = -self.period[k];
-                    } else if c == m - 1 && cc == 0 {
-                        shift[k][q] = self.period[k];
-                    }
-                }
-            }
-        }
-
-        let me = i as u32;
-        let mut idx = [0usize; D];
-        loop {
-            let mut base = 0;
-            let mut outer2 = 0.0;
-            let mut sh = [0.0f64; D];
-            for k in 1..D {
-                base += cand[k][idx[k]] * self.strides[k];
-                outer2 += gap2[k][idx[k]];
-                sh[k] = shift[k][idx[k]];
-            }
-            if outer2 < rmax2 {
-                // Axis 0 has stride 1: consecutive cells form one contiguous range of slots.
-                // With IMAGES (>= 5 cells on periodic axes) a wrapped cell is never adjacent in
-                // index to the others, so each run has a single image shift.
-                let mut runs = [(0usize, 0usize, 0.0f64); 3];
-                let n0 = ncand[0];
-                let nruns = axis0_runs(
-                    &cand[0][..n0],
-                    &gap2[0][..n0],
-                    &shift[0][..n0],
-                    outer2,
-                    rmax2,
-                    &mut runs,
-                );
-                for &(a, b, sh0) in &runs[..nruns] {
-                    let s0 = self.cell_start[base + a] as usize;
-                    let s1 = self.cell_start[base + b + 1] as usize;
-                    let js = &self.order[s0..s1];
-                    let ps = &self.pos[s0..s1];
-                    let rs = &self.rad2[s0..s1];
-                    sh[0] = sh0;
-                    // Branch-free filter: write every candidate, advance only on a hit.
-                    let (dst, _) = slab.reserve(s1 - s0, false);
-                    let mut w = 0usize;
-                    for ((&j, p), &rj2) in js.iter().zip(ps).zip(rs) {
-                        let r2 = if rj2 > ri2 { rj2 } else { ri2 };
-                        let d2 = if IMAGES {
-                            shifted_dist2(xi, p, &sh)
-                        } else {
-                            metric.dist2(xi, p)
-                        };
-                        let hit = (d2 < r2) & (j != me);
-                        dst[w] = j;
-                        w += usize::from(hit);
-                    }
-                    slab.used += w;
-                }
-            }
-            if !next_cell(&mut idx, &ncand) {
-                return;
-            }
-        }
     }
 
     /// Cells along axis `k` that overlap `[t - w, t + w]` (`t`, `w` in cell units, `t` in the
@@ -990,36 +838,19 @@ impl Slab {
     }
 }
 
-/// How [`build_lists`] searches.
+/// How [`build_lists`] bins.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Plan {
     /// Smallest cell edge for the binning (the cell cap may enlarge it).
     edge: f64,
-    /// Directed search (reach and test by the own radius, plus the one-way transpose); else
-    /// symmetric (reach the largest radius, test `max(r_i, r_j)`).
-    directed: bool,
 }
 
 impl Plan {
-    /// Symmetric search: cells of the largest radius `rmax`.
-    fn symmetric(rmax: f64) -> Self {
-        Self {
-            edge: rmax * (1.0 + EDGE_SAFETY),
-            directed: false,
-        }
-    }
-
-    /// Symmetric search with cells of the largest radius when the radii are nearly uniform
-    /// (`rmax <= DIRECTED_RATIO * typical`, see [`DIRECTED_RATIO`]), else directed search with
-    /// cells of a low quantile of the positive radii. `rmin`, `rmax` are the extreme radii
-    /// with negative/NaN ones as 0.
-    fn choose<const D: usize>(radius: &[f64], rmin: f64, rmax: f64, select: &mut Vec<f64>) -> Self {
-        let symmetric = Self::symmetric(rmax);
-        if !(rmax > rmin) {
-            return symmetric;
-        }
-        // A fixed sample (every `step`-th particle) is enough for a plan choice and for a
-        // quantile that only sets the cell size.
+    /// Cells of [`EDGE_FACTOR`] times a low quantile of the positive finite radii (of the
+    /// largest radius `rmax` if there are none).
+    fn choose(radius: &[f64], rmax: f64, select: &mut Vec<f64>) -> Self {
+        // A fixed sample (every `step`-th particle) is enough for a quantile that only sets
+        // the cell size.
         let step = radius.len().div_ceil(QUANTILE_SAMPLE).max(1);
         select.clear();
         select.extend(
@@ -1030,19 +861,12 @@ impl Plan {
                 .filter(|r| *r > 0.0 && r.is_finite()),
         );
         if select.is_empty() {
-            return symmetric;
-        }
-        let mean_volume =
-            select.iter().map(|r| r.powi(D as i32)).sum::<f64>() / select.len() as f64;
-        let typical = mean_volume.powf(1.0 / D as f64);
-        if !(rmax > DIRECTED_RATIO * typical) {
-            return symmetric;
+            return Self { edge: rmax };
         }
         let k = ((select.len() - 1) as f64 * EDGE_QUANTILE) as usize;
         let (_, &mut q, _) = select.select_nth_unstable_by(k, f64::total_cmp);
         Self {
-            edge: q * EDGE_FACTOR[D - 1],
-            directed: true,
+            edge: q * EDGE_FACTOR,
         }
     }
 }
@@ -1168,8 +992,8 @@ fn sort_small(v: &mut [u32]) {
 ///
 /// j is a neighbour of i iff j != i and |separation(x_i, x_j)| < max(radius_i, radius_j) (a
 /// symmetric relation). Gather form: each i computed independently (in parallel over fixed chunks
-/// of i, per-i results concatenated in i order; one-way pairs of the directed search transposed
-/// sequentially in i order), so the result is identical for any thread count. Lists sorted
+/// of i, per-i results concatenated in i order; one-way pairs transposed sequentially in i
+/// order), so the result is identical for any thread count. Lists sorted
 /// ascending by j. See the module docs for the search and the preconditions.
 pub fn build_lists<const D: usize>(
     grid: &mut CellGrid<D>,
@@ -1208,15 +1032,14 @@ fn build_lists_with<const D: usize>(
         rmin = rmin.min(r);
         rmax = rmax.max(r);
     }
-    let plan = plan.unwrap_or_else(|| Plan::choose::<D>(radius, rmin, rmax, &mut grid.select));
+    let plan = plan.unwrap_or_else(|| Plan::choose(radius, rmax, &mut grid.select));
     grid.bin(x, plan.edge, domain);
     grid.rad2.clear();
     grid.rad2
         .extend(grid.order.iter().map(|&i| sq(radius[i as usize])));
     let metric = Metric::new(domain);
-    let rmax2 = sq(rmax);
     // With equal radii `d < r_i` iff `d < r_j`: no one-way pairs.
-    let one_way = plan.directed && rmin < rmax;
+    let one_way = rmin < rmax;
 
     out.offsets.resize(n + 1, 0);
     out.offsets[0] = 0;
@@ -1234,32 +1057,8 @@ fn build_lists_with<const D: usize>(
                 slab.one_counts.clear();
                 let first = c * CHUNK;
                 // One loop per kind of search, so each stays as tight as on its own.
-                match (plan.directed, one_way) {
-                    (false, _) if grid.exact_images => {
-                        fill_chunk(first, counts, slab, |i, slab| {
-                            let ri2 = sq(radius[i]);
-                            grid.gather_symmetric::<true>(
-                                i,
-                                &to_array(&x[i]),
-                                ri2,
-                                rmax2,
-                                &metric,
-                                slab,
-                            )
-                        })
-                    }
-                    (false, _) => fill_chunk(first, counts, slab, |i, slab| {
-                        let ri2 = sq(radius[i]);
-                        grid.gather_symmetric::<false>(
-                            i,
-                            &to_array(&x[i]),
-                            ri2,
-                            rmax2,
-                            &metric,
-                            slab,
-                        )
-                    }),
-                    (true, false) => fill_chunk(first, counts, slab, |i, slab| {
+                match one_way {
+                    false => fill_chunk(first, counts, slab, |i, slab| {
                         let ri = radius[i].max(0.0);
                         grid.gather_directed::<false>(
                             i as u32,
@@ -1270,7 +1069,7 @@ fn build_lists_with<const D: usize>(
                             slab,
                         )
                     }),
-                    (true, true) => fill_chunk(first, counts, slab, |i, slab| {
+                    true => fill_chunk(first, counts, slab, |i, slab| {
                         let ri = radius[i].max(0.0);
                         let one_before = slab.one_used;
                         grid.gather_directed::<true>(
@@ -1577,14 +1376,15 @@ mod tests {
         matches_brute_force::<3>(&cases, 1500, 0.08, 3);
     }
 
-    /// The symmetric search, whatever the radii (cells of the largest radius).
-    fn check_symmetric<const D: usize>(
+    /// The search with cells of the largest radius, whatever the radii (the fewest cells).
+    fn check_coarse<const D: usize>(
         x: &[Vector<D>],
         radius: &[f64],
         domain: &Domain<D>,
     ) -> (CellGrid<D>, NeighbourList) {
         let rmax = radius.iter().fold(0.0f64, |a, &r| a.max(r));
-        check_plan(x, radius, domain, Plan::symmetric(rmax))
+        // (the cell counts asserted below assume an edge of at least rmax)
+        check_plan(x, radius, domain, directed(rmax * (1.0 + 1e-6)))
     }
 
     /// Periodic axes with only one to four cells (radius up to half the box), where a naive
@@ -1612,7 +1412,7 @@ mod tests {
                 for ri in &mut r {
                     *ri = ri.min(rmax);
                 }
-                let (grid, _) = check_symmetric(&x, &r, &d);
+                let (grid, _) = check_coarse(&x, &r, &d);
                 let m = grid.dims();
                 assert!(m[0] <= 5 && m[1] <= 10, "{m:?}");
                 assert_eq!(grid.exact_images, !at_hi && m.iter().all(|&m| m >= 5));
@@ -1626,7 +1426,7 @@ mod tests {
         for rmax in [1.0, 0.9, 0.7, 0.6, 0.45] {
             for at_hi in [true, false] {
                 let (x, r) = cloud(300, &d1, rmax / 3.0, 8, at_hi);
-                let (grid, _) = check_symmetric(&x, &r, &d1);
+                let (grid, _) = check_coarse(&x, &r, &d1);
                 assert!(grid.dims()[0] <= 4);
             }
         }
@@ -1638,7 +1438,7 @@ mod tests {
         for rmax in [0.5, 0.4, 0.3] {
             for at_hi in [true, false] {
                 let (x, r) = cloud(400, &d2, rmax / 3.0, 9, at_hi);
-                let (grid, _) = check_symmetric(&x, &r, &d2);
+                let (grid, _) = check_coarse(&x, &r, &d2);
                 assert!(grid.dims()[0] <= 3);
             }
         }
@@ -1874,10 +1674,7 @@ mod tests {
     }
 
     fn directed(edge: f64) -> Plan {
-        Plan {
-            edge,
-            directed: true,
-        }
+        Plan { edge }
     }
 
     /// Radii spread log-uniformly over `[r0, ratio * r0)`, with a few at exactly `r0` and at
@@ -1908,8 +1705,8 @@ mod tests {
                 let (x, _) = cloud(n, &d, r0, seed, at_hi);
                 let r = spread(n, r0, ratio, seed + 100);
                 let mut select = Vec::new();
-                let plan = Plan::choose::<D>(&r, r0, r0 * ratio, &mut select);
-                assert!(plan.directed && plan.edge < 2.0 * r0, "{plan:?}");
+                let plan = Plan::choose(&r, r0 * ratio, &mut select);
+                assert!(plan.edge < 2.0 * r0, "{plan:?}");
                 let (grid, nl) = check(&x, &r, &d);
                 assert!(nl.pairs() > 2 * n, "too few pairs to be a test");
                 let edge = grid.cell_edge();
@@ -2196,44 +1993,35 @@ mod tests {
         }
         let cells: Vec<u32> = order.iter().map(|&i| grid.cell_of[i as usize]).collect();
         assert!(cells.windows(2).all(|w| w[0] <= w[1]));
-        // `build` for reordering still gives cells of at least the radius it is given.
-        let mut coarse = CellGrid::new();
-        coarse.build(&x, 0.1, &d);
-        assert!(coarse.cell_edge().iter().all(|&e| e >= 0.1));
+        // `build_for` bins into the same cells, so particles reordered by it come out of the
+        // cells in ascending order.
+        let mut again = CellGrid::new();
+        again.build_for(&x, &r, &d);
+        assert_eq!(again.dims(), grid.dims());
+        assert_eq!(again.cell_order(), order);
     }
 
     #[test]
     fn plan_choice() {
         let mut select = Vec::new();
         let choose = |r: &[f64], select: &mut Vec<f64>| {
-            let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-            for &ri in r {
-                lo = lo.min(ri.max(0.0));
-                hi = hi.max(ri.max(0.0));
-            }
-            Plan::choose::<2>(r, lo, hi, select)
+            let hi = r.iter().fold(0.0f64, |a, &b| a.max(b));
+            Plan::choose(r, hi, select)
         };
-        // Uniform and mildly varying radii: symmetric search, cells of the largest radius.
-        for r in [vec![0.1; 10], vec![0.1, 0.2, 0.3], vec![], vec![0.0; 4]] {
-            let p = choose(&r, &mut select);
-            assert!(!p.directed, "{r:?}");
-        }
-        // Strongly varying: directed, cells from a low quantile.
+        // Cells from a low quantile of the radii, uniform or not.
+        assert_eq!(choose(&[0.1; 10], &mut select).edge, 0.1 * EDGE_FACTOR);
         let r: Vec<f64> = (0..1000).map(|i| 0.01 * (1.0 + (i % 10) as f64)).collect();
-        let p = choose(&r, &mut select);
-        assert!(p.directed && p.edge <= 0.02 * EDGE_FACTOR[1], "{p:?}");
-        // A few large radii among uniform ones (a blast's hot bubble): directed, although the
-        // largest is less than three times the smallest.
+        assert_eq!(choose(&r, &mut select).edge, 0.01 * EDGE_FACTOR);
+        // A few large radii among uniform ones (a blast's hot bubble) do not enlarge them.
         let mut r = vec![0.1; 1000];
         r[500] = 0.29;
-        let p = choose(&r, &mut select);
-        assert!(p.directed && p.edge == 0.1 * EDGE_FACTOR[1], "{p:?}");
-        // Zero and NaN radii make the ratio infinite; the quantile ignores them.
+        assert_eq!(choose(&r, &mut select).edge, 0.1 * EDGE_FACTOR);
+        // The quantile ignores zero, NaN and infinite radii.
         let p = choose(&[0.0, f64::NAN, 0.5, 0.5, f64::INFINITY], &mut select);
-        assert!(p.directed && p.edge == 0.5 * EDGE_FACTOR[1], "{p:?}");
-        // Nothing positive and finite to size cells by: symmetric.
-        let p = choose(&[0.0, f64::INFINITY], &mut select);
-        assert!(!p.directed);
+        assert_eq!(p.edge, 0.5 * EDGE_FACTOR);
+        // Nothing positive and finite to size cells by: the largest radius.
+        assert_eq!(choose(&[0.0, 0.0], &mut select).edge, 0.0);
+        assert_eq!(choose(&[], &mut select).edge, 0.0);
     }
 
     #[test]
