@@ -58,8 +58,6 @@ const EDGE_FACTOR: f64 = 0.5;
 /// Up to this many cells per axis in reach, the cells are tabulated once per particle (else
 /// rows along axis 0 are trimmed to the reach one by one).
 const STENCIL: usize = 5;
-/// Largest number of radii sampled for that quantile.
-const QUANTILE_SAMPLE: usize = 256;
 
 /// CSR neighbour lists: neighbours of i are `indices[offsets[i]..offsets[i+1]]`, ascending index
 /// order, never i itself.
@@ -849,17 +847,10 @@ impl Plan {
     /// Cells of [`EDGE_FACTOR`] times a low quantile of the positive finite radii (of the
     /// largest radius `rmax` if there are none).
     fn choose(radius: &[f64], rmax: f64, select: &mut Vec<f64>) -> Self {
-        // A fixed sample (every `step`-th particle) is enough for a quantile that only sets
-        // the cell size.
-        let step = radius.len().div_ceil(QUANTILE_SAMPLE).max(1);
+        // All radii, not a sample: the quantile (so the cells) must not depend on the
+        // particles' order, or reordering by these cells would not reproduce them.
         select.clear();
-        select.extend(
-            radius
-                .iter()
-                .step_by(step)
-                .copied()
-                .filter(|r| *r > 0.0 && r.is_finite()),
-        );
+        select.extend(radius.iter().copied().filter(|r| *r > 0.0 && r.is_finite()));
         if select.is_empty() {
             return Self { edge: rmax };
         }
@@ -1999,6 +1990,19 @@ mod tests {
         again.build_for(&x, &r, &d);
         assert_eq!(again.dims(), grid.dims());
         assert_eq!(again.cell_order(), order);
+        // After the reorder the search bins into the same cells and finds every cell's
+        // particles stored in order, so lists come out ascending.
+        let xs: Vec<_> = order.iter().map(|&i| x[i as usize]).collect();
+        let rs: Vec<_> = order.iter().map(|&i| r[i as usize]).collect();
+        let (after, _) = check(&xs, &rs, &d);
+        assert_eq!(after.dims(), grid.dims());
+        assert!(
+            after
+                .cell_order()
+                .iter()
+                .enumerate()
+                .all(|(s, &i)| s == i as usize)
+        );
     }
 
     #[test]
