@@ -450,7 +450,7 @@ impl<const D: usize> CellGrid<D> {
         }
     }
 
-    /// Directed search: append to `slab` the particles `j != i` with `d^2 < ri2` (`ri >= 0` the
+    /// The search: append to `slab` the particles `j != i` with `d^2 < ri2` (`ri >= 0` the
     /// radius of particle `i` at `xi`, `ri2 = ri * ri`), in the order the cells are visited
     /// (ascending cell id; ascending index within a cell). With `ONE_WAY`, each of them with
     /// `d^2 >= rj2` (which will not find `i` itself) is also appended to the slab's one-way
@@ -1645,7 +1645,7 @@ mod tests {
         assert_eq!(nl.of(10), &[9, 11]);
     }
 
-    // ---- Directed search (strongly varying radii) ----
+    // ---- Strongly varying radii, forced cell edges ----
 
     /// [`check`] with the search plan forced.
     fn check_plan<const D: usize>(
@@ -1728,9 +1728,9 @@ mod tests {
         directed_matches::<3>(&cases, 1500, 0.05, 8.0, 42);
     }
 
-    /// The directed search with forced cell edges from far below the smallest radius (reaches
-    /// of many cells: trimmed rows) to above the largest (tabulated stencils), on the clouds of
-    /// the symmetric tests (radius ratio up to 3, many one-way pairs) and with equal radii.
+    /// The search with forced cell edges from far below the smallest radius (reaches of many
+    /// cells: trimmed rows) to above the largest (tabulated stencils), on the clouds of
+    /// `matches_brute_force` (radius ratio up to 3, many one-way pairs) and with equal radii.
     #[test]
     fn directed_any_cell_edge_matches_brute_force() {
         fn run<const D: usize>(cases: &[[bool; D]], n: usize, r0: f64, seed: u64) {
@@ -1754,7 +1754,7 @@ mod tests {
         run::<3>(&[[true, true, true], [false, true, false]], 700, 0.08, 52);
     }
 
-    /// Directed search on periodic axes with one to a few cells: reaches that cover a whole
+    /// The search on periodic axes with one to a few cells: reaches that cover a whole
     /// axis (every cell once, minimum image per pair) and cells near the seam.
     #[test]
     fn directed_periodic_axes_with_few_cells() {
