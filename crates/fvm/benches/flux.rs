@@ -4,9 +4,10 @@
 
 use std::f64::consts::PI;
 use std::hint::black_box;
+use std::ops::ControlFlow;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use fvm::{Config, Domain, Mesh, Vector};
+use fvm::{Config, Domain, Mesh, Stepper, Vector};
 
 /// Kelvin-Helmholtz-like shear layers with a v_y seed: every face is a genuine Riemann problem.
 fn kh2(n: usize, threads: usize) -> Mesh<2> {
@@ -42,7 +43,8 @@ fn wave3(n: usize, threads: usize) -> Mesh<3> {
 
 fn step<const D: usize>(m: &mut Mesh<D>) {
     let t = m.time() + m.next_dt();
-    m.advance_to(t, &mut |_| {}).unwrap();
+    m.advance_until(t, &mut |_| ControlFlow::Continue(()))
+        .unwrap();
     black_box(m.conserved()[0]);
 }
 

@@ -7,9 +7,9 @@
 //! * unsplit Shu-Osher TVD RK2 with one CFL time step on the sum over axes (C = 0.4);
 //! * periodic axes wrap; open axes have zero-gradient (outflow) ghost cells.
 //!
-//! The API mirrors `sph::Simulation` (`new`, `advance_to` with a progress callback, `snapshot`,
-//! `totals`, `counters`) and reports with the solver-neutral types of `hydro`. Results do not
-//! depend on the thread count. Method and sources: `docs/fvm.md`.
+//! The API mirrors `sph::Simulation` (`new`, `snapshot`, `totals`, `counters`); the step loop is
+//! the shared [`hydro::Stepper::advance_until`], and reports use the solver-neutral types of
+//! `hydro`. Results do not depend on the thread count. Method and sources: `docs/fvm.md`.
 
 // `!(x > 0.0)` is deliberate: NaN must fail every health check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -19,6 +19,8 @@ pub mod mesh;
 pub mod state;
 
 pub use hllc::Gas;
-pub use hydro::{Domain, Element, Failure, FailureReason, Snapshot, Status, Totals, Vector};
+pub use hydro::{
+    Domain, Element, Failure, FailureReason, Snapshot, Status, Stepper, Totals, Vector,
+};
 pub use mesh::{Config, ConfigError, Counters, Mesh};
 pub use state::{Cons, Prim};

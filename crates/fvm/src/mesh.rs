@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use hydro::{Domain, Element, Failure, FailureReason, Snapshot, Status, Totals, Vector};
+use hydro::{Domain, Element, FailureReason, Snapshot, Stepper, Totals, Vector};
 
 use crate::hllc::{Gas, face_flux_sloped, half_slope, hllc};
 use crate::state::{Cons, Prim};
@@ -361,47 +361,6 @@ impl<const D: usize> Mesh<D> {
         &self.w0
     }
 
-    /// Advance to time `target` exactly, reporting after every step. On failure the state is
-    /// left at the start of the failed step (`Failure::t`).
-    pub fn advance_to(
-        &mut self,
-        target: f64,
-        progress: &mut dyn FnMut(&Status),
-    ) -> Result<(), Failure> {
-        let floor = self.cfg.dt_floor * target.abs().max(f64::MIN_POSITIVE);
-        while self.t < target {
-            let (t0, step0) = (self.t, self.step + 1);
-            let fail = |reason| Failure {
-                t: t0,
-                step: step0,
-                reason,
-            };
-            let mut dt = self.dt_next;
-            if !(dt >= floor) {
-                return Err(fail(FailureReason::TimestepCollapse { dt }));
-            }
-            // land on the target without leaving a sliver step
-            let remaining = target - self.t;
-            if dt >= remaining || remaining - dt < 1e-3 * dt {
-                dt = remaining;
-            }
-            self.rk2(dt).map_err(fail)?;
-            self.step += 1;
-            if dt == remaining || target - (self.t + dt) <= 1e-14 * target.abs() {
-                self.t = target;
-            } else {
-                self.t += dt;
-            }
-            progress(&Status {
-                t: self.t,
-                step: self.step,
-                dt,
-                target,
-            });
-        }
-        Ok(())
-    }
-
     /// One Shu-Osher TVD RK2 step: `U1 = U0 + dt L(U0)`, `U = (U0 + U1 + dt L(U1)) / 2`.
     fn rk2(&mut self, dt: f64) -> Result<(), FailureReason> {
         let pool = self.pool.clone();
@@ -491,6 +450,30 @@ impl<const D: usize> Mesh<D> {
             t.energy += u.e * vol;
         }
         t
+    }
+}
+
+/// The shared step loop ([`hydro::Stepper::advance_until`]) drives the mesh: `step` is one RK2
+/// step, which leaves the mesh at its start on failure.
+impl<const D: usize> Stepper for Mesh<D> {
+    fn time(&self) -> f64 {
+        self.t
+    }
+    fn steps(&self) -> u64 {
+        self.step
+    }
+    fn next_dt(&self) -> f64 {
+        self.dt_next
+    }
+    fn dt_floor(&self) -> f64 {
+        self.cfg.dt_floor
+    }
+    fn step(&mut self, dt: f64) -> Result<(), FailureReason> {
+        self.rk2(dt)
+    }
+    fn set_clock(&mut self, t: f64, steps: u64) {
+        self.t = t;
+        self.step = steps;
     }
 }
 

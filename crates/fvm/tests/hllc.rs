@@ -1,7 +1,9 @@
 //! HLLC properties: physical flux for identical states, stationary contacts kept exactly.
 
+use std::ops::ControlFlow;
+
 use fvm::hllc::{face_flux, hllc};
-use fvm::{Config, Domain, Gas, Mesh, Prim, Vector};
+use fvm::{Config, Domain, Gas, Mesh, Prim, Stepper, Vector};
 
 const G: f64 = 1.4;
 
@@ -74,7 +76,8 @@ fn stationary_contact_is_kept_exactly_1d() {
     };
     let mut m = Mesh::new(d, G, 200, &Config::default(), init).unwrap();
     let start = m.conserved().to_vec();
-    m.advance_to(0.5, &mut |_| {}).unwrap();
+    m.advance_until(0.5, &mut |_| ControlFlow::Continue(()))
+        .unwrap();
     assert!(m.steps() > 100);
     assert_eq!(m.conserved(), &start[..]);
 }
@@ -90,7 +93,8 @@ fn stationary_shear_contact_is_kept_exactly_2d() {
     };
     let mut m = Mesh::new(d, 5.0 / 3.0, 32, &Config::default(), init).unwrap();
     let start = m.conserved().to_vec();
-    m.advance_to(0.3, &mut |_| {}).unwrap();
+    m.advance_until(0.3, &mut |_| ControlFlow::Continue(()))
+        .unwrap();
     assert!(m.steps() > 10);
     assert_eq!(m.conserved(), &start[..]);
 }

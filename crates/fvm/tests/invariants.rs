@@ -3,9 +3,10 @@
 mod common;
 
 use std::f64::consts::PI;
+use std::ops::ControlFlow;
 
 use common::{advance, mesh_of};
-use fvm::{Config, Domain, Element, FailureReason, Mesh, Totals, Vector};
+use fvm::{Config, Domain, Element, FailureReason, Mesh, Stepper, Totals, Vector};
 use problems::kelvin_helmholtz::KelvinHelmholtz;
 use problems::shock_tube::ShockTube;
 
@@ -224,8 +225,12 @@ fn failures_and_bad_input_are_reported() {
     })
     .unwrap();
     let mut last = 0;
-    match m.advance_to(1.0, &mut |s| last = s.step) {
-        Ok(()) => panic!("expected a failure"),
+    let mut progress = |s: &fvm::Status| {
+        last = s.step;
+        ControlFlow::Continue(())
+    };
+    match m.advance_until(1.0, &mut progress) {
+        Ok(_) => panic!("expected a failure"),
         Err(f) => {
             eprintln!("expected failure: {f}");
             assert_eq!(f.step, last + 1);

@@ -1,7 +1,9 @@
 //! Helpers shared by the mesh solver's tests.
 #![allow(dead_code)]
 
-use fvm::{Config, Mesh, Vector};
+use std::ops::ControlFlow;
+
+use fvm::{Config, Mesh, Stepper, Vector};
 use problems::Problem;
 
 /// A mesh of problem `p` at `n` cells per unit length.
@@ -21,7 +23,8 @@ pub fn mesh_of<const D: usize, P: Problem<D> + ?Sized>(p: &P, n: usize) -> Mesh<
 
 /// Advance to `t`, panicking on failure.
 pub fn advance<const D: usize>(m: &mut Mesh<D>, t: f64) {
-    m.advance_to(t, &mut |_| {}).expect("run succeeds");
+    m.advance_until(t, &mut |_| ControlFlow::Continue(()))
+        .expect("run succeeds");
 }
 
 /// Least-squares slope of ln(err) against ln(n).
