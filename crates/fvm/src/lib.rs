@@ -22,5 +22,5 @@ pub use hllc::Gas;
 pub use hydro::{
     Domain, Element, Failure, FailureReason, Snapshot, Status, Stepper, Totals, Vector,
 };
-pub use mesh::{Config, ConfigError, Counters, Mesh};
+pub use mesh::{Config, ConfigError, Counters, Mesh, MeshState};
 pub use state::{Cons, Prim};

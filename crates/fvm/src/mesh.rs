@@ -73,6 +73,20 @@ pub struct Counters {
     pub fallback_faces: u64,
 }
 
+/// Everything that evolves in a run: with the inputs of [`Mesh::new`] it determines the rest of
+/// the run bit for bit ([`Mesh::state`], [`Mesh::restore`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeshState<const D: usize> {
+    pub t: f64,
+    pub step: u64,
+    /// The step the state allows next ([`Mesh::next_dt`]).
+    pub dt_next: f64,
+    pub counters: Counters,
+    /// Conserved variables of every cell (snapshot order).
+    pub u: Vec<Cons<D>>,
+    pub tag: Vec<u32>,
+}
+
 /// Cells within one chunk of the 1D mesh (in 2D and 3D a chunk is one row along axis 0).
 const CHUNK_1D: usize = 1024;
 
@@ -405,6 +419,51 @@ impl<const D: usize> Mesh<D> {
         self.counters.cell_updates += n;
         self.counters.faces += 2 * D as u64 * n;
         self.dt_next = self.cfg.cfl / signal;
+        Ok(())
+    }
+
+    /// The evolving state, for a checkpoint.
+    pub fn state(&self) -> MeshState<D> {
+        MeshState {
+            t: self.t,
+            step: self.step,
+            dt_next: self.dt_next,
+            counters: self.counters,
+            u: self.u0.clone(),
+            tag: self.tag.clone(),
+        }
+    }
+
+    /// Continue from `s`, taken from a mesh built with the same inputs: the run then goes on bit
+    /// for bit as the one `s` came from. The primitives are recomputed from the conserved
+    /// variables as a step does. On error (wrong lengths, bad clock or cells) the mesh is
+    /// unchanged.
+    pub fn restore(&mut self, s: MeshState<D>) -> Result<(), ConfigError> {
+        let n = self.grid.len;
+        if s.u.len() != n || s.tag.len() != n {
+            return Err(ConfigError::State(format!(
+                "{} cells and {} tags restored into a mesh of {n} cells",
+                s.u.len(),
+                s.tag.len()
+            )));
+        }
+        if !(s.t.is_finite() && s.dt_next > 0.0 && s.dt_next.is_finite()) {
+            return Err(ConfigError::State(format!(
+                "restored clock t = {}, dt_next = {}",
+                s.t, s.dt_next
+            )));
+        }
+        let w: Vec<Prim<D>> = s.u.iter().map(|u| u.prim(self.gamma)).collect();
+        for (c, (u, w)) in s.u.iter().zip(&w).enumerate() {
+            check(c, u, w).map_err(|r| ConfigError::State(r.to_string()))?;
+        }
+        self.t = s.t;
+        self.step = s.step;
+        self.dt_next = s.dt_next;
+        self.counters = s.counters;
+        self.u0 = s.u;
+        self.w0 = w;
+        self.tag = s.tag;
         Ok(())
     }
 
