@@ -1,8 +1,9 @@
 //! The simulation driver: neighbour search, density, forces, KDK leap-frog, health checks.
 
 use rayon::prelude::*;
-use std::fmt;
 use std::ops::ControlFlow;
+
+use hydro::{Element, Failure, FailureReason, Status};
 
 use crate::config::{ConfigError, GradientKind, LimiterKind, SchemeKind, SolverConfig};
 use crate::diagnostics::Totals;
@@ -23,113 +24,31 @@ use crate::smoothing::{
     Density, HStatus, Near, OMEGA_MIN, PairIds, PairList, gather_into, solve_h,
 };
 
-/// Why a run stopped early.
-#[derive(Clone, Debug, PartialEq)]
-pub enum FailureReason {
-    NonFinite {
-        field: &'static str,
-        particle: usize,
-    },
-    NonPositiveDensity {
-        particle: usize,
-        value: f64,
-    },
-    NonPositiveEnergy {
-        particle: usize,
-        value: f64,
-    },
-    TimestepCollapse {
-        dt: f64,
-    },
-    SmoothingLength {
-        particle: usize,
-        detail: String,
-    },
-}
-
-impl fmt::Display for FailureReason {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::NonFinite { field, particle } => {
-                write!(f, "non-finite {field} at particle {particle}")
-            }
-            Self::NonPositiveDensity { particle, value } => {
-                write!(f, "non-positive density {value:e} at particle {particle}")
-            }
-            Self::NonPositiveEnergy { particle, value } => {
-                write!(
-                    f,
-                    "non-positive internal energy {value:e} at particle {particle}"
-                )
-            }
-            Self::TimestepCollapse { dt } => write!(f, "timestep collapsed to {dt:e}"),
-            Self::SmoothingLength { particle, detail } => {
-                write!(f, "smoothing length of particle {particle}: {detail}")
-            }
+/// Map the internal (cell-ordered) particle indices of a failure to the particles' original
+/// indices.
+fn relabel(reason: FailureReason, id: &[u32]) -> FailureReason {
+    let orig = |i: usize| id.get(i).map_or(i, |&k| k as usize);
+    let at = |e: Element| match e {
+        Element::Particle(i) => Element::Particle(orig(i)),
+        cell @ Element::Cell(_) => cell,
+    };
+    match reason {
+        FailureReason::NonFinite { field, at: e } => FailureReason::NonFinite { field, at: at(e) },
+        FailureReason::NonPositiveDensity { at: e, value } => {
+            FailureReason::NonPositiveDensity { at: at(e), value }
         }
-    }
-}
-
-impl FailureReason {
-    /// Map an internal (cell-ordered) particle index to the particle's original index.
-    fn relabel(self, id: &[u32]) -> Self {
-        let orig = |i: usize| id.get(i).map_or(i, |&k| k as usize);
-        match self {
-            Self::NonFinite { field, particle } => Self::NonFinite {
-                field,
-                particle: orig(particle),
-            },
-            Self::NonPositiveDensity { particle, value } => Self::NonPositiveDensity {
-                particle: orig(particle),
-                value,
-            },
-            Self::NonPositiveEnergy { particle, value } => Self::NonPositiveEnergy {
-                particle: orig(particle),
-                value,
-            },
-            Self::SmoothingLength { particle, detail } => Self::SmoothingLength {
-                particle: orig(particle),
-                detail,
-            },
-            r @ Self::TimestepCollapse { .. } => r,
+        FailureReason::NonPositiveEnergy { at: e, value } => {
+            FailureReason::NonPositiveEnergy { at: at(e), value }
         }
-    }
-
-    /// Short machine-readable class for tables.
-    pub fn class(&self) -> &'static str {
-        match self {
-            Self::NonFinite { .. } => "nan",
-            Self::NonPositiveDensity { .. } => "negative-density",
-            Self::NonPositiveEnergy { .. } => "negative-energy",
-            Self::TimestepCollapse { .. } => "dt-collapse",
-            Self::SmoothingLength { .. } => "h-solve",
+        FailureReason::NonPositivePressure { at: e, value } => {
+            FailureReason::NonPositivePressure { at: at(e), value }
         }
+        FailureReason::SmoothingLength { particle, detail } => FailureReason::SmoothingLength {
+            particle: orig(particle),
+            detail,
+        },
+        r @ FailureReason::TimestepCollapse { .. } => r,
     }
-}
-
-/// A run that stopped: time reached before the failing step, that step's number, and why.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Failure {
-    pub t: f64,
-    pub step: u64,
-    pub reason: FailureReason,
-}
-
-impl fmt::Display for Failure {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "step {} at t = {}: {}", self.step, self.t, self.reason)
-    }
-}
-
-impl std::error::Error for Failure {}
-
-/// Progress report after each step.
-#[derive(Clone, Copy, Debug)]
-pub struct Status {
-    pub t: f64,
-    pub step: u64,
-    pub dt: f64,
-    pub target: f64,
 }
 
 /// Work counters of a run.
@@ -394,7 +313,7 @@ impl<const D: usize> Simulation<D> {
             }
             self.dt_last = dt;
             if let Err(r) = self.kdk(dt) {
-                return Err(fail(r.relabel(&self.id)));
+                return Err(fail(relabel(r, &self.id)));
             }
             self.step += 1;
             if target - self.t <= 1e-14 * target.abs() || dt == remaining {
@@ -563,18 +482,18 @@ impl<const D: usize> Simulation<D> {
             {
                 return Err(FailureReason::NonFinite {
                     field: what,
-                    particle: i,
+                    at: Element::Particle(i),
                 });
             }
             if !ui.is_finite() {
                 return Err(FailureReason::NonFinite {
                     field: "internal energy",
-                    particle: i,
+                    at: Element::Particle(i),
                 });
             }
             if ui <= 0.0 {
                 return Err(FailureReason::NonPositiveEnergy {
-                    particle: i,
+                    at: Element::Particle(i),
                     value: ui,
                 });
             }
@@ -599,7 +518,7 @@ impl<const D: usize> Simulation<D> {
             if !(a.iter().all(|c| c.is_finite()) && dudt.is_finite()) {
                 return Err(FailureReason::NonFinite {
                     field: "force",
-                    particle: i,
+                    at: Element::Particle(i),
                 });
             }
             dt = dt.min(self.h[i] / vsig);
@@ -743,7 +662,7 @@ impl<const D: usize> Simulation<D> {
                 self.counters.h_iterations += o.d.iterations as u64;
                 if !(o.rho > 0.0) {
                     return Err(FailureReason::NonPositiveDensity {
-                        particle: i,
+                        at: Element::Particle(i),
                         value: o.rho,
                     });
                 }
@@ -1174,6 +1093,55 @@ mod tests {
             p.push(x, v, 1.0 / n as f64, 1.0 + rnd(), 0.0, 0);
         }
         p
+    }
+
+    #[test]
+    fn failures_are_relabelled_and_print_as_before() {
+        let id = [2, 0, 1];
+        let cases = [
+            (
+                FailureReason::NonFinite {
+                    field: "position",
+                    at: Element::Particle(0),
+                },
+                "non-finite position at particle 2",
+            ),
+            (
+                FailureReason::NonPositiveDensity {
+                    at: Element::Particle(1),
+                    value: -1.5,
+                },
+                "non-positive density -1.5e0 at particle 0",
+            ),
+            (
+                FailureReason::NonPositiveEnergy {
+                    at: Element::Particle(2),
+                    value: -0.0,
+                },
+                "non-positive internal energy -0e0 at particle 1",
+            ),
+            (
+                FailureReason::TimestepCollapse { dt: 1e-20 },
+                "timestep collapsed to 1e-20",
+            ),
+            (
+                FailureReason::SmoothingLength {
+                    particle: 0,
+                    detail: "no root".into(),
+                },
+                "smoothing length of particle 2: no root",
+            ),
+        ];
+        for (r, text) in cases {
+            let class = r.class();
+            let f = Failure {
+                t: 0.25,
+                step: 7,
+                reason: relabel(r, &id),
+            };
+            assert_eq!(f.to_string(), format!("step 7 at t = 0.25: {text}"));
+            assert_eq!(f.reason.class(), class);
+        }
     }
 
     #[test]

@@ -14,17 +14,16 @@ pub mod integrate;
 pub mod kernel;
 pub mod limiter;
 pub mod neighbours;
-mod neutral;
 pub mod particles;
 pub mod rng;
 pub mod scheme;
 pub mod smoothing;
 
 // Solver-neutral types live in `hydro` (shared with the mesh solver) and keep their `sph` paths.
-pub use hydro::{diagnostics, domain, riemann};
+pub use hydro::{Element, Failure, FailureReason, Status, diagnostics, domain, riemann};
 
 pub use config::{ConfigError, GradientKind, KernelKind, LimiterKind, SchemeKind, SolverConfig};
 pub use diagnostics::Totals;
 pub use domain::{Domain, Vector};
-pub use integrate::{Counters, Failure, FailureReason, SimState, Simulation, Status};
+pub use integrate::{Counters, SimState, Simulation};
 pub use particles::{Particles, Snapshot};
