@@ -3,7 +3,7 @@
 use rayon::prelude::*;
 use std::ops::ControlFlow;
 
-use hydro::{Element, Failure, FailureReason, Status};
+use hydro::{Element, Failure, FailureReason, Status, Stepper};
 
 use crate::config::{ConfigError, GradientKind, LimiterKind, SchemeKind, SolverConfig};
 use crate::diagnostics::Totals;
@@ -289,49 +289,15 @@ impl<const D: usize> Simulation<D> {
     /// [`Self::advance_to`], pausing after any step where `progress` breaks: returns whether
     /// `target` was reached. Pausing changes nothing: calling again with the same target takes
     /// the same steps as an uninterrupted call.
+    ///
+    /// A delegation to [`Stepper::advance_until`] (the step loop both solvers share), kept so
+    /// that callers need not import the trait.
     pub fn advance_until(
         &mut self,
         target: f64,
         progress: &mut dyn FnMut(&Status) -> ControlFlow<()>,
     ) -> Result<bool, Failure> {
-        let floor = self.cfg.dt_floor * target.abs().max(f64::MIN_POSITIVE);
-        while self.t < target {
-            let (t0, step0) = (self.t, self.step + 1);
-            let fail = |reason| Failure {
-                t: t0,
-                step: step0,
-                reason,
-            };
-            let mut dt = self.dt_next;
-            if !(dt >= floor) {
-                return Err(fail(FailureReason::TimestepCollapse { dt }));
-            }
-            // land on the target without leaving a sliver step
-            let remaining = target - self.t;
-            if dt >= remaining || remaining - dt < 1e-3 * dt {
-                dt = remaining;
-            }
-            self.dt_last = dt;
-            if let Err(r) = self.kdk(dt) {
-                return Err(fail(relabel(r, &self.id)));
-            }
-            self.step += 1;
-            if target - self.t <= 1e-14 * target.abs() || dt == remaining {
-                self.t = target;
-            } else {
-                self.t += dt;
-            }
-            let flow = progress(&Status {
-                t: self.t,
-                step: self.step,
-                dt,
-                target,
-            });
-            if flow.is_break() && self.t < target {
-                return Ok(false);
-            }
-        }
-        Ok(true)
+        <Self as Stepper>::advance_until(self, target, progress)
     }
 
     /// Everything the next step reads (see [`SimState`]).
@@ -935,6 +901,34 @@ impl<const D: usize> Simulation<D> {
             du[id as usize] = self.force[i].dudt;
         }
         (a, du)
+    }
+}
+
+/// The leap-frog step under the shared step loop ([`Stepper::advance_until`]).
+impl<const D: usize> Stepper for Simulation<D> {
+    fn time(&self) -> f64 {
+        self.t
+    }
+
+    fn steps(&self) -> u64 {
+        self.step
+    }
+
+    fn next_dt(&self) -> f64 {
+        self.dt_next
+    }
+
+    fn dt_floor(&self) -> f64 {
+        self.cfg.dt_floor
+    }
+
+    fn step(&mut self, dt: f64) -> Result<(), FailureReason> {
+        self.dt_last = dt;
+        self.kdk(dt).map_err(|r| relabel(r, &self.id))
+    }
+
+    fn set_clock(&mut self, t: f64, steps: u64) {
+        (self.t, self.step) = (t, steps);
     }
 }
 

@@ -20,7 +20,7 @@ pub mod scheme;
 pub mod smoothing;
 
 // Solver-neutral types live in `hydro` (shared with the mesh solver) and keep their `sph` paths.
-pub use hydro::{Element, Failure, FailureReason, Status, diagnostics, domain, riemann};
+pub use hydro::{Element, Failure, FailureReason, Status, Stepper, diagnostics, domain, riemann};
 
 pub use config::{ConfigError, GradientKind, KernelKind, LimiterKind, SchemeKind, SolverConfig};
 pub use diagnostics::Totals;
