@@ -19,10 +19,11 @@ use crate::particles::{Particles, Snapshot};
 use crate::scheme::disph::Disph;
 use crate::scheme::gsph::{Gsph, GsphPair};
 use crate::scheme::ssph::{Ssph, SsphPair};
-use crate::scheme::{Force, PairInput, Scheme, Viscosity, pairwise_forces, viscosity};
-use crate::smoothing::{
-    Density, HStatus, Near, OMEGA_MIN, PairIds, PairList, gather_into, solve_h,
+use crate::scheme::{
+    DensityInput, DensityOut, Force, Formulation, PairInput, Scheme, Viscosity, pairwise_forces,
+    viscosity, with_formulation,
 };
+use crate::smoothing::{HStatus, PairIds, PairList, gather_into};
 
 /// Map the internal (cell-ordered) particle indices of a failure to the particles' original
 /// indices.
@@ -141,7 +142,7 @@ pub struct Simulation<const D: usize> {
     force: Vec<Force<D>>,
     /// The scheme's per-particle factor of the pair terms (see `forces_with`).
     terms: Vec<f64>,
-    dens: Vec<DensityOut>,
+    dens: Vec<Solved>,
     search: Vec<f64>,
     grid: CellGrid<D>,
     /// Candidates of the h solve (within the search radii).
@@ -518,14 +519,18 @@ impl<const D: usize> Simulation<D> {
     /// Solve every h, redoing the neighbour search for particles whose h outgrew its radius;
     /// then densities, grad-h terms, the scheme's pressure and the sound speed.
     fn density(&mut self) -> Result<(), FailureReason> {
-        with_kernel!(self.cfg.kernel, |kernel| self.density_with(kernel))
+        with_kernel!(self.cfg.kernel, |kernel| {
+            with_formulation!(self.cfg.scheme, |S| self.density_with::<S, _>(kernel))
+        })
     }
 
-    /// [`Self::density`] with the run's kernel.
-    fn density_with<K: Kernel>(&mut self, kernel: K) -> Result<(), FailureReason> {
+    /// [`Self::density`] with the run's scheme and kernel.
+    fn density_with<S: Formulation<D>, K: Kernel>(
+        &mut self,
+        kernel: K,
+    ) -> Result<(), FailureReason> {
         let rmax = self.domain.max_periodic_radius();
         self.reset_search();
-        let disph = self.cfg.scheme == SchemeKind::Disph;
         // With the kernel operator and no reconstruction, grad v feeds only the Balsara switch
         // and needs nothing but i's own density: taken here, on the separations at hand.
         let fused_balsara = self.uses_balsara()
@@ -534,7 +539,7 @@ impl<const D: usize> Simulation<D> {
                 .cfg
                 .effective_limiter()
                 .is_some_and(|l| l != LimiterKind::None);
-        let (gamma, g1) = (self.gamma, self.gamma - 1.0);
+        let gamma = self.gamma;
         for attempt in 0..8 {
             if let Some(i) = self.search.iter().position(|&s| !(s < rmax)) {
                 return Err(FailureReason::SmoothingLength {
@@ -549,18 +554,24 @@ impl<const D: usize> Simulation<D> {
             let (x, search, domain) = (&self.x, &self.search, &self.domain);
             self.pool
                 .install(|| build_lists(grid, x, search, domain, list));
-            let (x, m, up, vp, h, search, list, domain, kernel) = (
+            let (x, m, up, vp, list, domain, kernel) = (
                 &self.x,
                 &self.m,
                 &self.up,
                 &self.vp,
-                &self.h,
-                &self.search,
                 &self.list,
                 &self.domain,
                 &kernel,
             );
-            let (n_ngb, tol) = (self.n_ngb, self.cfg.h_tolerance);
+            let inp = DensityInput {
+                m,
+                u: up,
+                h: &self.h,
+                search: &self.search,
+                n_ngb: self.n_ngb,
+                tol: self.cfg.h_tolerance,
+            };
+            let inp = &inp;
             let dens = &mut self.dens;
             let parts = self.pairs.layout(list);
             self.pool.install(|| {
@@ -572,34 +583,19 @@ impl<const D: usize> Simulation<D> {
                         let n = gather_into(i, x, list, domain, slots);
                         *len = n as u32;
                         let buf = &slots[..n];
-                        let mut o = if disph {
-                            // number-density constraint, then the energy density at that h
-                            let d = solve_h(kernel, buf, |_| 1.0, 1.0, h[i], search[i], n_ngb, tol);
-                            disph_sums(kernel, buf, d, i, m, up)
-                        } else {
-                            let d =
-                                solve_h(kernel, buf, |j| m[j], m[i], h[i], search[i], n_ngb, tol);
-                            let f = d.gradh::<D>();
-                            DensityOut {
-                                d,
-                                rho: d.rho,
-                                f,
-                                q: 0.0,
-                                disph_gamma: 0.0,
-                                balsara: 1.0,
-                            }
-                        };
+                        let o = S::density(kernel, buf, i, inp);
+                        let mut balsara = 1.0;
                         if fused_balsara && o.d.status == HStatus::Converged && o.rho > 0.0 {
                             let g = kernel_grad_v(kernel, i, buf, o.d.h, o.rho, m, vp);
-                            let c = (gamma * g1 * up[i]).sqrt();
-                            o.balsara = balsara_of(&g, c, o.d.h);
+                            let c = S::sound_speed(gamma, up[i]);
+                            balsara = balsara_of(&g, c, o.d.h);
                         }
-                        o
+                        Solved { o, balsara }
                     })
                     .collect_into_vec(dens);
             });
             let mut again = false;
-            for (i, o) in self.dens.iter().enumerate() {
+            for (i, Solved { o, .. }) in self.dens.iter().enumerate() {
                 match o.d.status {
                     HStatus::Converged => {}
                     HStatus::NeedsRadius(r) => {
@@ -618,13 +614,8 @@ impl<const D: usize> Simulation<D> {
                 continue;
             }
             self.counters.researches += attempt;
-            // IA replaces the kernel gradient: grad-h factors are 1 unless asked for (§7.1)
-            let ia = self.cfg.gradient != GradientKind::Std;
-            let keep_f = match self.cfg.scheme {
-                SchemeKind::Ssph | SchemeKind::Disph => !ia || self.cfg.ia_gradh,
-                SchemeKind::Gsph => self.cfg.gsph_gradh && (!ia || self.cfg.ia_gradh),
-            };
-            for (i, o) in self.dens.iter().enumerate() {
+            let keep_f = S::keeps_gradh(&self.cfg);
+            for (i, &Solved { o, balsara }) in self.dens.iter().enumerate() {
                 self.counters.h_iterations += o.d.iterations as u64;
                 if !(o.rho > 0.0) {
                     return Err(FailureReason::NonPositiveDensity {
@@ -636,23 +627,19 @@ impl<const D: usize> Simulation<D> {
                 self.rho[i] = o.rho;
                 self.f[i] = if keep_f { o.f } else { 1.0 };
                 self.disph_gamma[i] = if keep_f { o.disph_gamma } else { 0.0 };
-                self.p[i] = if disph {
-                    g1 * o.q
-                } else {
-                    g1 * o.rho * self.up[i]
-                };
-                self.c[i] = (gamma * g1 * self.up[i]).sqrt();
+                self.p[i] = S::pressure(gamma, &o, self.up[i]);
+                self.c[i] = S::sound_speed(gamma, self.up[i]);
                 if fused_balsara {
-                    self.balsara[i] = o.balsara;
+                    self.balsara[i] = balsara;
                 }
             }
-            self.keep_interacting();
+            self.keep_interacting(S::PAIRWISE);
             return Ok(());
         }
         let i = self
             .dens
             .iter()
-            .position(|o| o.d.status != HStatus::Converged)
+            .position(|s| s.o.d.status != HStatus::Converged)
             .unwrap_or(0);
         Err(FailureReason::SmoothingLength {
             particle: i,
@@ -669,7 +656,8 @@ impl<const D: usize> Simulation<D> {
 
     /// Drop the candidates that do not interact at the solved h (r >= max(h_i, h_j)): every
     /// later pass filters on exactly that, so they see the same pairs in the same order.
-    fn keep_interacting(&mut self) {
+    /// `count_pairs` for a [`Pairwise`](crate::scheme::Pairwise) force pass.
+    fn keep_interacting(&mut self, count_pairs: bool) {
         let h = &self.h;
         let parts = self.pairs.parts();
         self.pool.install(|| {
@@ -689,14 +677,16 @@ impl<const D: usize> Simulation<D> {
                     *len = k as u32;
                 });
         });
-        if self.cfg.scheme != SchemeKind::Disph {
+        if count_pairs {
             self.pairs.count_pairs();
         }
     }
 
     /// Whether the viscosity uses the Balsara switch.
     fn uses_balsara(&self) -> bool {
-        D > 1 && self.cfg.balsara && self.cfg.scheme != SchemeKind::Gsph
+        D > 1
+            && self.cfg.balsara
+            && with_formulation!(self.cfg.scheme, |S| <S as Formulation<D>>::VISCOUS)
     }
 
     /// IA matrices and per-particle gradients where the configuration uses them: tau for IA
@@ -804,12 +794,10 @@ impl<const D: usize> Simulation<D> {
             *s = kernel_scale::<_, D>(&kernel, h);
         }
         let kscale = &self.kscale;
-        let terms = &mut self.terms;
-        match self.cfg.scheme {
-            SchemeKind::Ssph => Ssph::pressure_terms(&self.f, &self.p, &self.rho, terms),
-            SchemeKind::Gsph => Gsph::<FirstOrder>::gradient_factors(&self.f, &self.rho, terms),
-            SchemeKind::Disph => terms.clear(),
-        }
+        let (f, p, rho, terms) = (&self.f, &self.p, &self.rho, &mut self.terms);
+        with_formulation!(self.cfg.scheme, |S| {
+            <S as Formulation<D>>::pair_factors(f, p, rho, terms)
+        });
         let terms = &self.terms;
         let (pool, out) = (&self.pool, &mut self.force);
         // one match per pass (and one on the kernel in `forces`); each arm runs a loop
@@ -932,19 +920,11 @@ impl<const D: usize> Stepper for Simulation<D> {
     }
 }
 
-/// Result of one particle's density pass.
+/// One particle's density pass: the scheme's result and the Balsara switch where the pass
+/// computes it.
 #[derive(Clone, Copy, Debug)]
-struct DensityOut {
-    d: Density,
-    /// Mass density.
-    rho: f64,
-    /// Grad-h factor of the mass-density constraint.
-    f: f64,
-    /// DISPH energy density sum_j U_j W_ij(h_i).
-    q: f64,
-    /// DISPH grad-h numerator (physics.md §3.2 variant a).
-    disph_gamma: f64,
-    /// Balsara switch, where the density pass computes it.
+struct Solved {
+    o: DensityOut,
     balsara: f64,
 }
 
@@ -960,40 +940,6 @@ fn balsara_of<const D: usize>(g: &Matrix<D>, c: f64, h: f64) -> f64 {
         .norm(),
     };
     viscosity::balsara(g.trace(), curl, c, h)
-}
-
-/// DISPH sums at the h solved from the number density: rho, q = sum U W, and
-/// Gamma_i = [(h/(d n)) dq/dh] / [1 + (h/(d n)) dn/dh].
-fn disph_sums<K: Kernel, const D: usize>(
-    kernel: &K,
-    near: &[Near<D>],
-    d: Density,
-    i: usize,
-    m: &[f64],
-    u: &[f64],
-) -> DensityOut {
-    let h = d.h;
-    let (w0, _, dh0) = kernel.all::<D>(0.0, h);
-    let ui = m[i] * u[i];
-    let (mut rho, mut q, mut dq) = (m[i] * w0, ui * w0, ui * dh0);
-    for n in near.iter().filter(|n| n.r < h) {
-        let j = n.j as usize;
-        let (w, _, dh) = kernel.all::<D>(n.r, h);
-        let uj = m[j] * u[j];
-        rho += m[j] * w;
-        q += uj * w;
-        dq += uj * dh;
-    }
-    let k = h / (D as f64 * d.rho); // d.rho is the number density here
-    DensityOut {
-        d,
-        rho,
-        f: 1.0,
-        q,
-        balsara: 1.0,
-        // the same Omega floor as Density::gradh for near-empty supports
-        disph_gamma: k * dq / (1.0 + k * d.drho_dh).max(OMEGA_MIN),
-    }
 }
 
 /// Run one scheme's gather over every particle on the pool (output in particle order).
@@ -1047,7 +993,7 @@ mod tests {
             dt: sim.dt_last,
         };
         let mut frho2 = Vec::new();
-        Gsph::<FirstOrder>::gradient_factors(&sim.f, &sim.rho, &mut frho2);
+        <Gsph<FirstOrder> as Formulation<2>>::pair_factors(&sim.f, &sim.p, &sim.rho, &mut frho2);
         let scheme = Gsph {
             limiter: lim,
             beta: 3.0,

@@ -7,12 +7,81 @@
 //!
 //! with f_ij = 1 - Gamma_i / U_j, U_j = m_j u_j, and P = (g-1) sum_j U_j W_ij(h_i).
 
-use super::{Force, PairInput, Scheme, Viscosity, for_pairs};
+use super::{
+    DensityInput, DensityOut, Force, Formulation, PairInput, Scheme, Viscosity, for_pairs,
+    gradh_under_gradient,
+};
+use crate::config::SolverConfig;
 use crate::gradient::PairGradient;
+use crate::kernel::Kernel;
+use crate::smoothing::{Near, OMEGA_MIN, solve_h};
 
 #[derive(Clone, Copy, Debug)]
 pub struct Disph {
     pub visc: Viscosity,
+}
+
+/// Number-density h constraint, then the energy density at that h: P = (g-1) q with
+/// q = sum_j U_j W_ij(h_i), and the grad-h numerator
+/// Gamma_i = [(h/(d n)) dq/dh] / [1 + (h/(d n)) dn/dh].
+impl<const D: usize> Formulation<D> for Disph {
+    const VISCOUS: bool = true;
+    const PAIRWISE: bool = false;
+
+    #[inline(always)]
+    fn density<K: Kernel>(
+        kernel: &K,
+        near: &[Near<D>],
+        i: usize,
+        inp: &DensityInput<'_>,
+    ) -> DensityOut {
+        let (m, u) = (inp.m, inp.u);
+        let d = solve_h(
+            kernel,
+            near,
+            |_| 1.0,
+            1.0,
+            inp.h[i],
+            inp.search[i],
+            inp.n_ngb,
+            inp.tol,
+        );
+        let h = d.h;
+        let (w0, _, dh0) = kernel.all::<D>(0.0, h);
+        let ui = m[i] * u[i];
+        let (mut rho, mut q, mut dq) = (m[i] * w0, ui * w0, ui * dh0);
+        for n in near.iter().filter(|n| n.r < h) {
+            let j = n.j as usize;
+            let (w, _, dh) = kernel.all::<D>(n.r, h);
+            let uj = m[j] * u[j];
+            rho += m[j] * w;
+            q += uj * w;
+            dq += uj * dh;
+        }
+        let k = h / (D as f64 * d.rho); // d.rho is the number density here
+        DensityOut {
+            d,
+            rho,
+            f: 1.0,
+            q,
+            // the same Omega floor as Density::gradh for near-empty supports
+            disph_gamma: k * dq / (1.0 + k * d.drho_dh).max(OMEGA_MIN),
+        }
+    }
+
+    #[inline]
+    fn pressure(gamma: f64, o: &DensityOut, _u: f64) -> f64 {
+        (gamma - 1.0) * o.q
+    }
+
+    fn keeps_gradh(cfg: &SolverConfig) -> bool {
+        gradh_under_gradient(cfg)
+    }
+
+    /// None: the gather reads P, u and Gamma directly.
+    fn pair_factors(_f: &[f64], _p: &[f64], _rho: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+    }
 }
 
 impl<const D: usize> Scheme<D> for Disph {

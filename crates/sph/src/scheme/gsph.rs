@@ -10,9 +10,14 @@
 //! Every pair term is bitwise antisymmetric: the reconstruction, the limiters and the
 //! Riemann solver all map (i, j) to (j, i) by exact negations.
 
-use super::{Force, PairInput, Pairwise};
+use super::{
+    DensityInput, DensityOut, Force, Formulation, PairInput, Pairwise, gradh_under_gradient,
+    mass_density,
+};
+use crate::config::SolverConfig;
 use crate::domain::Vector;
 use crate::gradient::PairGradient;
+use crate::kernel::Kernel;
 use crate::limiter::{Limiter, reconstruct};
 use crate::riemann::{Primitive, star_pu};
 use crate::smoothing::Near;
@@ -32,13 +37,37 @@ pub struct Gsph<'a, L> {
     pub limiter: L,
     /// Signal-velocity coefficient of the timestep estimate.
     pub beta: f64,
-    /// f_i / rho_i^2 per particle ([`Gsph::gradient_factors`]).
+    /// f_i / rho_i^2 per particle ([`Formulation::pair_factors`]).
     pub frho2: &'a [f64],
 }
 
-impl<L> Gsph<'_, L> {
-    /// The per-particle factor f / rho^2 of G_ij, once per evaluation.
-    pub fn gradient_factors(f: &[f64], rho: &[f64], out: &mut Vec<f64>) {
+/// Mass-density h constraint, P = (g-1) rho u, no viscosity; grad-h factors only when asked
+/// for (`gsph_gradh`), and then as SSPH keeps them. None of it depends on the limiter.
+impl<L, const D: usize> Formulation<D> for Gsph<'_, L> {
+    const VISCOUS: bool = false;
+    const PAIRWISE: bool = true;
+
+    #[inline(always)]
+    fn density<K: Kernel>(
+        kernel: &K,
+        near: &[Near<D>],
+        i: usize,
+        inp: &DensityInput<'_>,
+    ) -> DensityOut {
+        mass_density(kernel, near, i, inp)
+    }
+
+    #[inline]
+    fn pressure(gamma: f64, o: &DensityOut, u: f64) -> f64 {
+        (gamma - 1.0) * o.rho * u
+    }
+
+    fn keeps_gradh(cfg: &SolverConfig) -> bool {
+        cfg.gsph_gradh && gradh_under_gradient(cfg)
+    }
+
+    /// f / rho^2, the per-particle factor of G_ij.
+    fn pair_factors(f: &[f64], _p: &[f64], rho: &[f64], out: &mut Vec<f64>) {
         out.clear();
         out.extend((0..rho.len()).map(|i| f[i] / (rho[i] * rho[i])));
     }

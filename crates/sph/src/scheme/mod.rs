@@ -1,5 +1,7 @@
-//! Hydrodynamics formulations behind one interface: each computes, for one particle, its
-//! acceleration, du/dt and signal velocity from the fields of the current force evaluation.
+//! Hydrodynamics formulations behind one interface: each says what its density pass solves and
+//! sums, its equation of state and which grad-h factors it keeps ([`Formulation`]), and computes,
+//! for one particle, its acceleration, du/dt and signal velocity from the fields of the current
+//! force evaluation ([`Scheme`], [`Pairwise`]).
 
 pub mod disph;
 pub mod gsph;
@@ -10,9 +12,137 @@ pub use viscosity::Viscosity;
 
 use rayon::prelude::*;
 
+use crate::config::{GradientKind, SolverConfig};
 use crate::domain::Vector;
 use crate::gradient::{Moments, PairGradient};
-use crate::smoothing::{Near, PairIds, PairList};
+use crate::kernel::Kernel;
+use crate::smoothing::{Density, Near, PairIds, PairList, solve_h};
+
+/// What one particle's density pass reads besides its candidates.
+pub struct DensityInput<'a> {
+    pub m: &'a [f64],
+    /// Predicted specific internal energy.
+    pub u: &'a [f64],
+    /// Smoothing lengths of the last evaluation (first guesses).
+    pub h: &'a [f64],
+    /// Search radii: the h solve's bracket.
+    pub search: &'a [f64],
+    /// Neighbour number.
+    pub n_ngb: f64,
+    /// Relative tolerance of the h solve.
+    pub tol: f64,
+}
+
+/// Result of one particle's density pass.
+#[derive(Clone, Copy, Debug)]
+pub struct DensityOut {
+    /// The h solve (its constraint's density, iterations and status).
+    pub d: Density,
+    /// Mass density.
+    pub rho: f64,
+    /// Grad-h factor of the own-h terms.
+    pub f: f64,
+    /// DISPH energy density sum_j U_j W_ij(h_i); 0 for the other schemes.
+    pub q: f64,
+    /// DISPH grad-h numerator (physics.md §3.2 variant a); 0 for the other schemes.
+    pub disph_gamma: f64,
+}
+
+/// The scheme-specific physics of an evaluation outside the force gather: what the density
+/// pass solves and sums, the equation of state, which grad-h factors the forces keep, and the
+/// per-particle factor of the pair terms. Associated functions only: the driver picks the
+/// implementation once per pass ([`with_formulation!`]) and every loop is monomorphised.
+pub trait Formulation<const D: usize> {
+    /// The forces carry the artificial viscosity (and so the Balsara switch).
+    const VISCOUS: bool;
+    /// The force pass is [`Pairwise`]: it needs the unordered pairs counted.
+    const PAIRWISE: bool;
+
+    /// Solve i's smoothing length on its candidates `near` and take the scheme's density sums
+    /// at the solved h.
+    fn density<K: Kernel>(
+        kernel: &K,
+        near: &[Near<D>],
+        i: usize,
+        inp: &DensityInput<'_>,
+    ) -> DensityOut;
+
+    /// Equation of state: the pressure of the force pass from i's density pass and its
+    /// predicted specific internal energy `u`.
+    fn pressure(gamma: f64, o: &DensityOut, u: f64) -> f64;
+
+    /// Whether the density pass's grad-h factors enter the forces (else f = 1, Gamma = 0).
+    fn keeps_gradh(cfg: &SolverConfig) -> bool;
+
+    /// The per-particle factor of the pair terms from the grad-h factors, pressures and
+    /// densities, once per evaluation (empty where the scheme has none).
+    fn pair_factors(f: &[f64], p: &[f64], rho: &[f64], out: &mut Vec<f64>);
+
+    /// Ideal-gas sound speed.
+    #[inline]
+    fn sound_speed(gamma: f64, u: f64) -> f64 {
+        (gamma * (gamma - 1.0) * u).sqrt()
+    }
+}
+
+/// The mass-density constraint (SSPH, GSPH): h from sum_j m_j W_ij(h_i) with the grad-h factor
+/// of Springel & Hernquist (2002).
+#[inline(always)]
+pub(crate) fn mass_density<K: Kernel, const D: usize>(
+    kernel: &K,
+    near: &[Near<D>],
+    i: usize,
+    inp: &DensityInput<'_>,
+) -> DensityOut {
+    let m = inp.m;
+    let d = solve_h(
+        kernel,
+        near,
+        |j| m[j],
+        m[i],
+        inp.h[i],
+        inp.search[i],
+        inp.n_ngb,
+        inp.tol,
+    );
+    DensityOut {
+        d,
+        rho: d.rho,
+        f: d.gradh::<D>(),
+        q: 0.0,
+        disph_gamma: 0.0,
+    }
+}
+
+/// IA replaces the kernel gradient: its grad-h factors are kept unless asked for (§7.1).
+pub(crate) fn gradh_under_gradient(cfg: &SolverConfig) -> bool {
+    cfg.gradient == GradientKind::Std || cfg.ia_gradh
+}
+
+/// Evaluate `$body` with `$s` naming the [`Formulation`] type of a [`SchemeKind`]: one match,
+/// each arm monomorphised. GSPH's density pass, EOS and grad-h policy do not depend on its
+/// limiter, so one limiter type stands for all.
+///
+/// [`SchemeKind`]: crate::config::SchemeKind
+macro_rules! with_formulation {
+    ($kind:expr, |$s:ident| $body:expr) => {
+        match $kind {
+            $crate::config::SchemeKind::Ssph => {
+                type $s = $crate::scheme::ssph::Ssph<'static>;
+                $body
+            }
+            $crate::config::SchemeKind::Disph => {
+                type $s = $crate::scheme::disph::Disph;
+                $body
+            }
+            $crate::config::SchemeKind::Gsph => {
+                type $s = $crate::scheme::gsph::Gsph<'static, $crate::limiter::FirstOrder>;
+                $body
+            }
+        }
+    };
+}
+pub(crate) use with_formulation;
 
 /// Read-only fields of one force evaluation (predicted velocities and energies).
 pub struct PairInput<'a, const D: usize> {

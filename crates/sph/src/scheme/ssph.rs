@@ -1,21 +1,49 @@
 //! Standard SPH, density-energy formulation with grad-h terms (Springel & Hernquist 2002;
 //! physics.md §2.1) and signal-velocity viscosity with the Balsara switch.
 
-use super::{Force, PairInput, Pairwise, Viscosity};
+use super::{
+    DensityInput, DensityOut, Force, Formulation, PairInput, Pairwise, Viscosity,
+    gradh_under_gradient, mass_density,
+};
+use crate::config::SolverConfig;
 use crate::domain::Vector;
 use crate::gradient::PairGradient;
+use crate::kernel::Kernel;
 use crate::smoothing::Near;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Ssph<'a> {
     pub visc: Viscosity,
-    /// f_i P_i / rho_i^2 per particle ([`Ssph::pressure_terms`]).
+    /// f_i P_i / rho_i^2 per particle ([`Formulation::pair_factors`]).
     pub pterm: &'a [f64],
 }
 
-impl Ssph<'_> {
-    /// The per-particle factor f P / rho^2 of the pair terms, once per evaluation.
-    pub fn pressure_terms(f: &[f64], p: &[f64], rho: &[f64], out: &mut Vec<f64>) {
+/// Mass-density h constraint, P = (g-1) rho u, grad-h factors kept under the kernel gradient.
+impl<const D: usize> Formulation<D> for Ssph<'_> {
+    const VISCOUS: bool = true;
+    const PAIRWISE: bool = true;
+
+    #[inline(always)]
+    fn density<K: Kernel>(
+        kernel: &K,
+        near: &[Near<D>],
+        i: usize,
+        inp: &DensityInput<'_>,
+    ) -> DensityOut {
+        mass_density(kernel, near, i, inp)
+    }
+
+    #[inline]
+    fn pressure(gamma: f64, o: &DensityOut, u: f64) -> f64 {
+        (gamma - 1.0) * o.rho * u
+    }
+
+    fn keeps_gradh(cfg: &SolverConfig) -> bool {
+        gradh_under_gradient(cfg)
+    }
+
+    /// f P / rho^2.
+    fn pair_factors(f: &[f64], p: &[f64], rho: &[f64], out: &mut Vec<f64>) {
         out.clear();
         out.extend((0..rho.len()).map(|i| f[i] * p[i] / (rho[i] * rho[i])));
     }
