@@ -138,7 +138,7 @@ pub fn minmod(a: f64, b: f64) -> f64 {
 
 /// Half the limited slope of cell `c` from its neighbours `m` (below) and `p` (above).
 #[inline(always)]
-pub(crate) fn half_slope<const D: usize>(m: &Prim<D>, c: &Prim<D>, p: &Prim<D>) -> Prim<D> {
+pub fn half_slope<const D: usize>(m: &Prim<D>, c: &Prim<D>, p: &Prim<D>) -> Prim<D> {
     Prim {
         rho: 0.5 * minmod(c.rho - m.rho, p.rho - c.rho),
         v: Vector::<D>::from_fn(|k, _| 0.5 * minmod(c.v[k] - m.v[k], p.v[k] - c.v[k])),
@@ -165,7 +165,7 @@ pub fn face_flux<const D: usize>(
 
 /// [`face_flux`] with the half slopes `dl`, `dr` of the two cells given.
 #[inline(always)]
-pub(crate) fn face_flux_sloped<const D: usize>(
+pub fn face_flux_sloped<const D: usize>(
     l: &Prim<D>,
     dl: &Prim<D>,
     r: &Prim<D>,

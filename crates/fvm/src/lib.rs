@@ -15,6 +15,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod hllc;
+mod kernel;
 pub mod mesh;
 pub mod state;
 

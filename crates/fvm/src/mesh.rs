@@ -1,13 +1,15 @@
 //! The mesh and its driver: a fixed Cartesian grid, unsplit MUSCL-HLLC fluxes, Shu-Osher TVD
 //! RK2, CFL time step, health checks. `docs/fvm.md`.
 //!
-//! Layout: cells in one flat array, axis 0 fastest (`c = i_0 + n_0 (i_1 + n_1 i_2)`), which is
-//! also the snapshot order. Each stage runs one flux pass per axis, writing the flux through
-//! the lower face of every cell into that axis's own array (each face computed once), then one
-//! gather per cell that differences the fluxes, advances the conserved variables, recomputes the
-//! primitives and checks them. Both passes run in parallel over fixed chunks of cells, each
-//! writing only its own slots; the only reductions are an integer count, a max and a first-index
-//! search, none of which depends on the order, so results are identical for any thread count.
+//! Cells are numbered axis 0 fastest (`c = i_0 + n_0 (i_1 + n_1 i_2)`, the snapshot order) and
+//! stored by rows along axis 0 as structures of arrays ([`crate::kernel`]). Each stage runs
+//! one flux pass per axis beyond 0, writing the flux through the lower face of every cell into
+//! that axis's own array (each face computed once), then one gather per row that computes the
+//! row's faces along axis 0, differences the fluxes, advances the conserved variables,
+//! recomputes the primitives and checks them. Both passes run in parallel over rows, each
+//! writing only its own slots; the only reductions are an integer count, a max and a
+//! first-index search, none of which depends on the order, so results are identical for any
+//! thread count.
 
 use std::sync::Arc;
 
@@ -15,7 +17,8 @@ use rayon::prelude::*;
 
 use hydro::{Domain, Element, FailureReason, Snapshot, Stepper, Totals, Vector};
 
-use crate::hllc::{Gas, face_flux_sloped, half_slope, hllc};
+use crate::hllc::Gas;
+use crate::kernel::{self, Row, RowMut, U};
 use crate::state::{Cons, Prim};
 
 /// Mesh solver settings.
@@ -87,9 +90,6 @@ pub struct MeshState<const D: usize> {
     pub tag: Vec<u32>,
 }
 
-/// Cells within one chunk of the 1D mesh (in 2D and 3D a chunk is one row along axis 0).
-const CHUNK_1D: usize = 1024;
-
 /// Index arithmetic of the grid.
 #[derive(Clone, Copy, Debug)]
 struct Grid<const D: usize> {
@@ -97,11 +97,21 @@ struct Grid<const D: usize> {
     stride: [usize; D],
     periodic: [bool; D],
     len: usize,
-    /// Cells per parallel chunk; every chunk lies within one row along axis 0.
-    chunk: usize,
+    /// Rows along axis 0 (`len / n[0]`); a row is the unit of storage and of parallel work.
+    rows: usize,
+}
+
+/// Rows per parallel job at least (a few thousand cells).
+fn min_rows(nx: usize) -> usize {
+    (4096 / nx).max(1)
 }
 
 impl<const D: usize> Grid<D> {
+    /// Values in the storage of one row (`D + 2` components of `n[0]` cells).
+    fn block(&self) -> usize {
+        (D + 2) * self.n[0]
+    }
+
     /// Coordinate `i + off` along axis `d`: wrapped on a periodic axis, clamped on an open one
     /// (zero-gradient ghost cells: outflow).
     #[inline(always)]
@@ -117,23 +127,77 @@ impl<const D: usize> Grid<D> {
         }
     }
 
-    #[inline(always)]
     fn coord(&self, c: usize, d: usize) -> usize {
         (c / self.stride[d]) % self.n[d]
     }
 
-    /// Flat index of cell `c` moved by `off` along axis `d`.
-    #[inline(always)]
-    fn moved(&self, c: usize, d: usize, off: isize) -> usize {
-        let i = self.coord(c, d);
-        c - i * self.stride[d] + self.shift(d, i, off) * self.stride[d]
+    /// Row `r` moved by `off` along axis `d >= 1`.
+    fn row_moved(&self, r: usize, d: usize, off: isize) -> usize {
+        let rs = self.stride[d] / self.n[0];
+        let i = (r / rs) % self.n[d];
+        r - i * rs + self.shift(d, i, off) * rs
     }
 
-    /// Whether cell `c` is the last along an open axis `d` (its upper face is a boundary).
-    #[inline(always)]
-    fn at_open_top(&self, c: usize, d: usize) -> bool {
-        !self.periodic[d] && self.coord(c, d) + 1 == self.n[d]
+    /// Rows of faces in the flux array of axis `d >= 1`: the lower faces of every row, then on
+    /// an open axis the upper (boundary) faces of the rows at its top.
+    fn face_rows(&self, d: usize) -> usize {
+        self.rows
+            + if self.periodic[d] {
+                0
+            } else {
+                self.rows / self.n[d]
+            }
     }
+
+    /// Row of the flux array of axis `d >= 1` holding the upper faces of row `r`.
+    fn upper_faces(&self, r: usize, d: usize) -> usize {
+        let rs = self.stride[d] / self.n[0];
+        let i = (r / rs) % self.n[d];
+        if self.periodic[d] || i + 1 < self.n[d] {
+            self.row_moved(r, d, 1)
+        } else {
+            self.rows + r % rs + r / (rs * self.n[d]) * rs
+        }
+    }
+
+    /// The top row along axis `d` whose upper faces are boundary row `e` of the flux array.
+    fn top_row(&self, e: usize, d: usize) -> usize {
+        let rs = self.stride[d] / self.n[0];
+        e % rs + (self.n[d] - 1) * rs + e / rs * rs * self.n[d]
+    }
+}
+
+/// Cell `c` of a row-blocked structure of arrays.
+fn get<const D: usize>(data: &[f64], nx: usize, c: usize) -> (f64, Vector<D>, f64) {
+    let base = (c / nx) * (D + 2) * nx + c % nx;
+    (
+        data[base],
+        Vector::<D>::from_fn(|k, _| data[base + (k + 1) * nx]),
+        data[base + (D + 1) * nx],
+    )
+}
+
+fn set<const D: usize>(data: &mut [f64], nx: usize, c: usize, a: f64, v: &Vector<D>, b: f64) {
+    let base = (c / nx) * (D + 2) * nx + c % nx;
+    data[base] = a;
+    for k in 0..D {
+        data[base + (k + 1) * nx] = v[k];
+    }
+    data[base + (D + 1) * nx] = b;
+}
+
+/// Conserved variables (row-blocked, [`crate::kernel`]) from per-cell ones, with their
+/// primitives computed as a step computes them.
+fn to_fields<const D: usize>(u: &[Cons<D>], nx: usize, gamma: f64) -> (Vec<f64>, Vec<f64>) {
+    let mut uf = vec![0.0; (D + 2) * u.len()];
+    let mut wf = vec![0.0; (D + 2) * u.len()];
+    for (c, u) in u.iter().enumerate() {
+        set(&mut uf, nx, c, u.rho, &u.m, u.e);
+        let w = kernel::prim(&U::splat(u.rho, u.m.into(), u.e), gamma);
+        let (rho, v, p) = w.lane(0);
+        set(&mut wf, nx, c, rho, &Vector::<D>::from(v), p);
+    }
+    (uf, wf)
 }
 
 /// Finite-volume solver on a fixed Cartesian mesh in `D` dimensions.
@@ -145,23 +209,25 @@ pub struct Mesh<const D: usize> {
     grid: Grid<D>,
     dx: Vector<D>,
     inv_dx: [f64; D],
-    /// Conserved variables at the start of the step, and the stage state.
-    u0: Vec<Cons<D>>,
-    u1: Vec<Cons<D>>,
-    /// Primitives of `u0` and of the stage state.
-    w0: Vec<Prim<D>>,
-    w1: Vec<Prim<D>>,
-    /// Flux through the lower face of each cell, one array per axis.
-    flux: [Vec<Cons<D>>; D],
-    /// Half slopes along one axis (scratch of the flux passes beyond axis 0).
-    slope: Vec<Prim<D>>,
+    /// Conserved variables at the start of the step, and the stage state (row-blocked
+    /// structures of arrays, [`crate::kernel`]).
+    u0: Vec<f64>,
+    u1: Vec<f64>,
+    /// Primitives of `u0`, of the first stage and of the step's result.
+    w0: Vec<f64>,
+    w1: Vec<f64>,
+    w2: Vec<f64>,
+    /// Face fluxes per axis. Axis 0: the `n_0 + 1` faces of each row, written by the gather of
+    /// that row. Other axes: see [`Grid::face_rows`].
+    flux: [Vec<f64>; D],
+    /// Half slopes along one axis beyond 0 (scratch of its flux pass).
+    slope: Vec<f64>,
     tag: Vec<u32>,
     t: f64,
     step: u64,
     dt_next: f64,
     counters: Counters,
 }
-
 impl<const D: usize> Mesh<D> {
     /// A mesh of `round(n L_d)` cells along each axis of the domain (at least one), cells of
     /// size `L_d / round(n L_d)`, filled from `initial(x) = (rho, v, p, tag)` at the cell
@@ -226,7 +292,7 @@ impl<const D: usize> Mesh<D> {
             stride,
             periodic: domain.periodic,
             len,
-            chunk: if D == 1 { CHUNK_1D.min(len) } else { cells[0] },
+            rows: len / cells[0],
         };
         let mut mesh = Self {
             cfg: cfg.clone(),
@@ -237,11 +303,16 @@ impl<const D: usize> Mesh<D> {
             dx,
             inv_dx: std::array::from_fn(|d| 1.0 / dx[d]),
             u0: Vec::new(),
-            u1: vec![Cons::zero(); len],
+            u1: vec![0.0; (D + 2) * len],
             w0: Vec::new(),
-            w1: vec![Prim::new(0.0, Vector::<D>::zeros(), 0.0); len],
-            flux: std::array::from_fn(|_| vec![Cons::zero(); len]),
-            slope: vec![Prim::new(0.0, Vector::<D>::zeros(), 0.0); if D > 1 { len } else { 0 }],
+            w1: vec![0.0; (D + 2) * len],
+            w2: vec![0.0; (D + 2) * len],
+            flux: std::array::from_fn(|d| {
+                let rows = if d == 0 { grid.rows } else { grid.face_rows(d) };
+                // axis 0 stores n_0 + 1 faces per row
+                vec![0.0; rows * (D + 2) * (cells[0] + (d == 0) as usize)]
+            }),
+            slope: vec![0.0; if D > 1 { (D + 2) * len } else { 0 }],
             tag: Vec::new(),
             t: 0.0,
             step: 0,
@@ -284,15 +355,16 @@ impl<const D: usize> Mesh<D> {
                 })
                 .collect()
         });
-        mesh.u0 = sampled.iter().map(|s| s.0).collect();
+        let u: Vec<Cons<D>> = sampled.iter().map(|s| s.0).collect();
         mesh.tag = sampled.iter().map(|s| s.1).collect();
-        mesh.w0 = mesh.u0.iter().map(|u| u.prim(gamma)).collect();
+        (mesh.u0, mesh.w0) = to_fields(&u, cells[0], gamma);
         let mut signal = 0.0f64;
-        for (c, w) in mesh.w0.iter().enumerate() {
-            if let Err(r) = check(c, &mesh.u0[c], w) {
+        for (c, u) in u.iter().enumerate() {
+            let w = mesh.prim(c);
+            if let Err(r) = check(c, u, &w) {
                 return Err(ConfigError::State(r.to_string()));
             }
-            signal = signal.max(signal_speed(w, &mesh.inv_dx, gamma));
+            signal = signal.max(signal_speed(&w, &mesh.inv_dx, gamma));
         }
         mesh.dt_next = cfg.cfl / signal;
         Ok(mesh)
@@ -365,48 +437,58 @@ impl<const D: usize> Mesh<D> {
         self.dt_next
     }
 
+    /// Conserved variables per unit volume of cell `c` (snapshot order).
+    pub fn cons(&self, c: usize) -> Cons<D> {
+        let (rho, m, e) = get(&self.u0, self.grid.n[0], c);
+        Cons { rho, m, e }
+    }
+
+    /// Primitive variables of cell `c`.
+    pub fn prim(&self, c: usize) -> Prim<D> {
+        let (rho, v, p) = get(&self.w0, self.grid.n[0], c);
+        Prim { rho, v, p }
+    }
+
     /// Conserved variables per unit volume of every cell (snapshot order).
-    pub fn conserved(&self) -> &[Cons<D>] {
-        &self.u0
+    pub fn conserved(&self) -> Vec<Cons<D>> {
+        (0..self.grid.len).map(|c| self.cons(c)).collect()
     }
 
     /// Primitive variables of every cell (snapshot order).
-    pub fn primitives(&self) -> &[Prim<D>] {
-        &self.w0
+    pub fn primitives(&self) -> Vec<Prim<D>> {
+        (0..self.grid.len).map(|c| self.prim(c)).collect()
     }
 
     /// One Shu-Osher TVD RK2 step: `U1 = U0 + dt L(U0)`, `U = (U0 + U1 + dt L(U1)) / 2`.
     fn rk2(&mut self, dt: f64) -> Result<(), FailureReason> {
         let pool = self.pool.clone();
         let mut body = || -> Result<f64, FailureReason> {
-            let (g, gamma, inv_dx) = (self.grid, Gas::new(self.gamma), self.inv_dx);
-            let mut fallback = flux_passes(&g, &self.w0, &mut self.flux, &mut self.slope, &gamma);
-            gather(
-                &g,
-                &self.flux,
+            let (g, gas, inv_dx) = (&self.grid, Gas::new(self.gamma), self.inv_dx);
+            let mut fallback = axis_passes(g, &self.w0, &mut self.flux, &mut self.slope, &gas);
+            let (fell, _) = gather::<D, false>(
+                g,
+                &mut self.flux,
                 inv_dx,
                 dt,
-                &gamma,
+                &gas,
                 &self.u0,
                 &mut self.u1,
-                Some(&self.w0),
+                &self.w0,
                 &mut self.w1,
-                false,
             )?;
-            fallback += flux_passes(&g, &self.w1, &mut self.flux, &mut self.slope, &gamma);
-            let signal = gather(
-                &g,
-                &self.flux,
+            fallback += fell + axis_passes(g, &self.w1, &mut self.flux, &mut self.slope, &gas);
+            let (fell, signal) = gather::<D, true>(
+                g,
+                &mut self.flux,
                 inv_dx,
                 dt,
-                &gamma,
+                &gas,
                 &self.u0,
                 &mut self.u1,
-                None,
-                &mut self.w1,
-                true,
+                &self.w1,
+                &mut self.w2,
             )?;
-            self.counters.fallback_faces += fallback;
+            self.counters.fallback_faces += fallback + fell;
             Ok(signal)
         };
         let signal = match &pool {
@@ -414,7 +496,7 @@ impl<const D: usize> Mesh<D> {
             None => body(),
         }?;
         std::mem::swap(&mut self.u0, &mut self.u1);
-        std::mem::swap(&mut self.w0, &mut self.w1);
+        std::mem::swap(&mut self.w0, &mut self.w2);
         let n = self.grid.len as u64;
         self.counters.cell_updates += n;
         self.counters.faces += 2 * D as u64 * n;
@@ -429,7 +511,7 @@ impl<const D: usize> Mesh<D> {
             step: self.step,
             dt_next: self.dt_next,
             counters: self.counters,
-            u: self.u0.clone(),
+            u: self.conserved(),
             tag: self.tag.clone(),
         }
     }
@@ -453,15 +535,17 @@ impl<const D: usize> Mesh<D> {
                 s.t, s.dt_next
             )));
         }
-        let w: Vec<Prim<D>> = s.u.iter().map(|u| u.prim(self.gamma)).collect();
-        for (c, (u, w)) in s.u.iter().zip(&w).enumerate() {
-            check(c, u, w).map_err(|r| ConfigError::State(r.to_string()))?;
+        let nx = self.grid.n[0];
+        let (u, w) = to_fields(&s.u, nx, self.gamma);
+        for (c, uc) in s.u.iter().enumerate() {
+            let (rho, v, p) = get(&w, nx, c);
+            check(c, uc, &Prim { rho, v, p }).map_err(|r| ConfigError::State(r.to_string()))?;
         }
         self.t = s.t;
         self.step = s.step;
         self.dt_next = s.dt_next;
         self.counters = s.counters;
-        self.u0 = s.u;
+        self.u0 = u;
         self.w0 = w;
         self.tag = s.tag;
         Ok(())
@@ -475,14 +559,15 @@ impl<const D: usize> Mesh<D> {
         let h = vol.powf(1.0 / D as f64);
         let g1 = self.gamma - 1.0;
         let n = self.grid.len;
+        let w = self.primitives();
         Snapshot {
             t: self.t,
             x: (0..n).map(|c| self.centre(c)).collect(),
-            v: self.w0.iter().map(|w| w.v).collect(),
-            m: self.u0.iter().map(|u| u.rho * vol).collect(),
-            rho: self.w0.iter().map(|w| w.rho).collect(),
-            p: self.w0.iter().map(|w| w.p).collect(),
-            u: self.w0.iter().map(|w| w.p / (g1 * w.rho)).collect(),
+            v: w.iter().map(|w| w.v).collect(),
+            m: (0..n).map(|c| self.cons(c).rho * vol).collect(),
+            rho: w.iter().map(|w| w.rho).collect(),
+            p: w.iter().map(|w| w.p).collect(),
+            u: w.iter().map(|w| w.p / (g1 * w.rho)).collect(),
             h: vec![h; n],
             tag: self.tag.clone(),
         }
@@ -494,7 +579,7 @@ impl<const D: usize> Mesh<D> {
     pub fn totals(&self) -> Totals {
         let vol: f64 = self.dx.iter().product();
         let mut t = Totals::default();
-        for (c, u) in self.u0.iter().enumerate() {
+        for (c, u) in self.conserved().iter().enumerate() {
             t.mass += u.rho * vol;
             for (k, mk) in u.m.iter().enumerate() {
                 t.momentum[k] += mk * vol;
@@ -574,192 +659,201 @@ fn check<const D: usize>(c: usize, u: &Cons<D>, w: &Prim<D>) -> Result<(), Failu
     Ok(())
 }
 
-/// All axes' flux passes; returns the number of first-order fallback faces.
-fn flux_passes<const D: usize>(
+/// The flux passes of the axes beyond 0 (axis 0 is done row by row in the gather); returns
+/// the number of first-order fallback faces.
+fn axis_passes<const D: usize>(
     g: &Grid<D>,
-    w: &[Prim<D>],
-    flux: &mut [Vec<Cons<D>>; D],
-    slope: &mut [Prim<D>],
-    gamma: &Gas,
+    w: &[f64],
+    flux: &mut [Vec<f64>; D],
+    slope: &mut [f64],
+    gas: &Gas,
 ) -> u64 {
     let mut fallback = 0;
-    for (d, f) in flux.iter_mut().enumerate() {
+    for (d, f) in flux.iter_mut().enumerate().skip(1) {
         fallback += match d {
-            0 => flux_pass::<D, 0>(g, w, f, slope, gamma),
-            1 => flux_pass::<D, 1>(g, w, f, slope, gamma),
-            2 => flux_pass::<D, 2>(g, w, f, slope, gamma),
+            1 => axis_pass::<D, 1>(g, w, f, slope, gas),
+            2 => axis_pass::<D, 2>(g, w, f, slope, gas),
             _ => unreachable!("at most three dimensions"),
         };
     }
     fallback
 }
 
-/// Flux through the lower face of every cell along axis `DIR`; `slope` is scratch space.
-fn flux_pass<const D: usize, const DIR: usize>(
+/// Flux through the lower face of every cell along axis `DIR >= 1`, a row at a time, then on
+/// an open axis the boundary flux `hllc(w, w)` through the upper faces of the top rows. The
+/// half slopes along `DIR` are first computed once per cell into `slope`.
+fn axis_pass<const D: usize, const DIR: usize>(
     g: &Grid<D>,
-    w: &[Prim<D>],
-    out: &mut [Cons<D>],
-    slope: &mut [Prim<D>],
-    gamma: &Gas,
+    w: &[f64],
+    out: &mut [f64],
+    slope: &mut [f64],
+    gas: &Gas,
 ) -> u64 {
-    let chunk = g.chunk;
-    if DIR > 0 {
-        slope
-            .par_chunks_mut(chunk)
-            .with_min_len((4096 / chunk).max(1))
-            .enumerate()
-            .for_each(|(k, out)| {
-                let c0 = k * chunk;
-                let len = out.len();
-                let (m1, p1) = (g.moved(c0, DIR, -1), g.moved(c0, DIR, 1));
-                let (wm1, w0, wp1) = (&w[m1..m1 + len], &w[c0..c0 + len], &w[p1..p1 + len]);
-                for (j, o) in out.iter_mut().enumerate() {
-                    *o = half_slope(&wm1[j], &w0[j], &wp1[j]);
-                }
-            });
-    }
-    let slope = &*slope;
-    out.par_chunks_mut(chunk)
-        .with_min_len((4096 / chunk).max(1))
+    let (nx, blk) = (g.n[0], g.block());
+    let row = |r: usize| Row::<D>::of(&w[r * blk..(r + 1) * blk], nx);
+    slope
+        .par_chunks_mut(blk)
+        .with_min_len(min_rows(nx))
         .enumerate()
-        .map(|(k, out)| {
-            let c0 = k * chunk;
-            let len = out.len();
-            let mut fallback = 0u64;
-            if DIR == 0 {
-                // along the row: each cell's slope is computed once and serves both its faces
-                let nx = g.n[0];
-                let i0 = c0 % nx;
-                let row = &w[c0 - i0..c0 - i0 + nx];
-                let at = |i: usize, off: isize| &row[g.shift(0, i, off)];
-                let (mut wl, mut dl) = {
-                    let l = at(i0, -1);
-                    (*l, half_slope(at(i0, -2), l, &row[i0]))
-                };
-                for (j, o) in out.iter_mut().enumerate() {
-                    let i = i0 + j;
-                    let wr = &row[i];
-                    let up = if i + 1 < nx { &row[i + 1] } else { at(i, 1) };
-                    let dr = half_slope(&wl, wr, up);
-                    let (f, fell) = face_flux_sloped(&wl, &dl, wr, &dr, 0, gamma);
-                    *o = f;
-                    fallback += fell as u64;
-                    (wl, dl) = (*wr, dr);
-                }
-            } else {
-                // the whole chunk shares its coordinates along DIR; the half slopes of this
-                // axis were computed once per cell into `slope`
-                let m1 = g.moved(c0, DIR, -1);
-                let (wm1, sm1) = (&w[m1..m1 + len], &slope[m1..m1 + len]);
-                let (w0, s0) = (&w[c0..c0 + len], &slope[c0..c0 + len]);
-                for (j, o) in out.iter_mut().enumerate() {
-                    let (f, fell) = face_flux_sloped(&wm1[j], &sm1[j], &w0[j], &s0[j], DIR, gamma);
-                    *o = f;
-                    fallback += fell as u64;
-                }
+        .for_each(|(r, s)| {
+            let (m1, p1) = (g.row_moved(r, DIR, -1), g.row_moved(r, DIR, 1));
+            kernel::slopes(&row(m1), &row(r), &row(p1), &mut RowMut::of(s, nx));
+        });
+    let slope = &*slope;
+    let srow = |r: usize| Row::<D>::of(&slope[r * blk..(r + 1) * blk], nx);
+    out.par_chunks_mut(blk)
+        .with_min_len(min_rows(nx))
+        .enumerate()
+        .map(|(r, o)| {
+            let mut o = RowMut::of(o, nx);
+            if r >= g.rows {
+                kernel::edge_faces::<D, DIR>(&row(g.top_row(r - g.rows, DIR)), &mut o, gas);
+                return 0;
             }
-            fallback
+            // on an open axis the cell below the bottom row is that row, with its own slope
+            let m1 = g.row_moved(r, DIR, -1);
+            kernel::faces::<D, DIR>(&row(m1), &srow(m1), &row(r), &srow(r), &mut o, gas)
         })
         .sum()
 }
 
-/// Difference the face fluxes of each cell, advance one RK2 stage, recompute and check the
-/// primitives. Stage 1 (`second = false`): `U1 = U0 + dt L`, reading the stage input
-/// primitives from `w_in`. Stage 2: `U1 = (U0 + U1 + dt L) / 2` in place, the input primitives
-/// being `w_out` itself (`w_in = None`; only a cell's own are read). Returns the largest CFL
-/// signal of the new state (after stage 2; 0 after stage 1), or the first failing cell's reason.
-#[allow(clippy::too_many_arguments)]
-fn gather<const D: usize>(
+/// The `n_0 + 1` faces of row `w` along axis 0 into `out`, with `s` as scratch for the half
+/// slopes; returns the fallbacks among the lower faces of the cells (the last face is the
+/// upper boundary: on a periodic axis the first face again, on an open one `hllc(w, w)` of
+/// the last cell).
+fn x_faces<const D: usize>(
     g: &Grid<D>,
-    flux: &[Vec<Cons<D>>; D],
+    w: &Row<D>,
+    s: &mut RowMut<D>,
+    out: &mut RowMut<D>,
+    gas: &Gas,
+) -> u64 {
+    let nx = g.n[0];
+    let at = |i: usize, off: isize| w.w1(g.shift(0, i, off));
+    // half slopes; the end cells' neighbours wrap or are clamped
+    if nx >= 3 {
+        let k = nx - 2;
+        kernel::slopes(&w.sub(0, k), &w.sub(1, k), &w.sub(2, k), &mut s.sub(1, k));
+    }
+    for i in [0, nx - 1] {
+        s.set_w1(i, &kernel::half_slope(&at(i, -1), &at(i, 0), &at(i, 1)));
+    }
+    let sr = s.as_row();
+    let mut fell = 0;
+    if nx >= 2 {
+        let k = nx - 1;
+        fell += kernel::faces::<D, 0>(
+            &w.sub(0, k),
+            &sr.sub(0, k),
+            &w.sub(1, k),
+            &sr.sub(1, k),
+            &mut out.sub(1, k),
+            gas,
+        );
+    }
+    // face 0: the cell below is a ghost on an open axis, with a slope of its own
+    let l = at(0, -1);
+    let dl = kernel::half_slope(&at(0, -2), &l, &at(0, 0));
+    let (f, bad) = kernel::face::<D, 0>(&l, &dl, &w.w1(0), &sr.w1(0), gas);
+    out.set_u1(0, &f);
+    fell += bad.count(1);
+    if g.periodic[0] {
+        out.copy(0, nx);
+    } else {
+        let c = w.w1(nx - 1);
+        out.set_u1(nx, &kernel::hllc::<D, 0>(&c, &c, gas));
+    }
+    fell
+}
+
+/// Per row: the faces along axis 0, then the difference of the face fluxes of each cell, one
+/// RK2 stage, the new primitives and their check. Stage 1 (`SECOND = false`):
+/// `U1 = U0 + dt L`; stage 2: `U1 = (U0 + U1 + dt L) / 2` in place. `w_in` are the primitives
+/// of the stage's input, `w_out` receives the new ones. Returns the fallback faces along axis
+/// 0 and the largest CFL signal of the new state (after stage 2; 0 after stage 1), or the
+/// first failing cell's reason.
+#[allow(clippy::too_many_arguments)]
+fn gather<const D: usize, const SECOND: bool>(
+    g: &Grid<D>,
+    flux: &mut [Vec<f64>; D],
     inv_dx: [f64; D],
     dt: f64,
     gas: &Gas,
-    u0: &[Cons<D>],
-    u1: &mut [Cons<D>],
-    w_in: Option<&[Prim<D>]>,
-    w_out: &mut [Prim<D>],
-    second: bool,
-) -> Result<f64, FailureReason> {
-    let chunk = g.chunk;
-    let (signal, failure) = u1
-        .par_chunks_mut(chunk)
-        .zip(w_out.par_chunks_mut(chunk))
-        .with_min_len((4096 / chunk).max(1))
+    u0: &[f64],
+    u1: &mut [f64],
+    w_in: &[f64],
+    w_out: &mut [f64],
+) -> Result<(u64, f64), FailureReason> {
+    let (nx, blk) = (g.n[0], g.block());
+    let (fx, fd) = flux.split_at_mut(1);
+    let fd = &*fd;
+    let gamma = gas.gamma;
+    let (fell, signal, failure) = u1
+        .par_chunks_mut(blk)
+        .zip(w_out.par_chunks_mut(blk))
+        .zip(fx[0].par_chunks_mut(blk + D + 2))
+        .with_min_len(min_rows(nx))
         .enumerate()
-        .map(|(k, (u1, w_out))| {
-            let c0 = k * chunk;
-            let len = u1.len();
-            // upper neighbours of the chunk's start along the axes beyond 0, and whether the
-            // chunk's upper faces there are open boundaries
-            let mut up = [0usize; D];
-            let mut top = [false; D];
-            for d in 1..D {
-                up[d] = g.moved(c0, d, 1);
-                top[d] = g.at_open_top(c0, d);
+        .map(|(r, ((u1, w_out), fx))| {
+            let w = Row::<D>::of(&w_in[r * blk..(r + 1) * blk], nx);
+            // w_out is the slopes' scratch until the update writes it
+            let fell = x_faces(
+                g,
+                &w,
+                &mut RowMut::of(w_out, nx),
+                &mut RowMut::of(fx, nx + 1),
+                gas,
+            );
+            let fx = Row::<D>::of(fx, nx + 1);
+            // lower and upper faces of the row's cells along each axis
+            let lo: [Row<D>; D] = std::array::from_fn(|d| match d {
+                0 => fx.sub(0, nx),
+                _ => Row::of(&fd[d - 1][r * blk..(r + 1) * blk], nx),
+            });
+            let hi: [Row<D>; D] = std::array::from_fn(|d| match d {
+                0 => fx.sub(1, nx),
+                _ => {
+                    let h = g.upper_faces(r, d);
+                    Row::of(&fd[d - 1][h * blk..(h + 1) * blk], nx)
+                }
+            });
+            let u0 = Row::<D>::of(&u0[r * blk..(r + 1) * blk], nx);
+            let mut u1 = RowMut::<D>::of(u1, nx);
+            let mut w_out = RowMut::<D>::of(w_out, nx);
+            let (bad, signal) =
+                kernel::update::<D, SECOND>(&lo, &hi, &u0, &mut u1, &mut w_out, &inv_dx, dt, gamma);
+            if bad == 0 {
+                return (fell, signal, None);
             }
-            let nx = g.n[0];
-            let i0 = c0 % nx;
-            let mut signal = 0.0f64;
-            for j in 0..len {
-                let c = c0 + j;
-                let win = match w_in {
-                    Some(w) => w[c],
-                    None => w_out[j],
+            // the first failing cell of the row, with its reason
+            let failure = (0..nx).find_map(|i| {
+                let c = r * nx + i;
+                let cons = Cons {
+                    rho: u1.a[i],
+                    m: Vector::<D>::from_fn(|k, _| u1.v[k][i]),
+                    e: u1.b[i],
                 };
-                let mut du = Cons::<D>::zero();
-                for d in 0..D {
-                    let lo = &flux[d][c];
-                    let hi = if d == 0 {
-                        let i = i0 + j;
-                        if i + 1 < nx {
-                            flux[0][c + 1]
-                        } else if g.periodic[0] {
-                            flux[0][c + 1 - nx]
-                        } else {
-                            hllc(&win, &win, 0, gas)
-                        }
-                    } else if top[d] {
-                        hllc(&win, &win, d, gas)
-                    } else {
-                        flux[d][up[d] + j]
-                    };
-                    du = du.add_scaled(-inv_dx[d], &hi.sub(lo));
-                }
-                let u = if second {
-                    let s = u1[j].add_scaled(dt, &du);
-                    Cons {
-                        rho: 0.5 * (u0[c].rho + s.rho),
-                        m: (u0[c].m + s.m) * 0.5,
-                        e: 0.5 * (u0[c].e + s.e),
-                    }
-                } else {
-                    u0[c].add_scaled(dt, &du)
+                let w = Prim {
+                    rho: w_out.a[i],
+                    v: Vector::<D>::from_fn(|k, _| w_out.v[k][i]),
+                    p: w_out.b[i],
                 };
-                let w = u.prim(gas.gamma);
-                if let Err(r) = check(c, &u, &w) {
-                    return (signal, Some((c, r)));
-                }
-                u1[j] = u;
-                w_out[j] = w;
-                if second {
-                    signal = signal.max(signal_speed(&w, &inv_dx, gas.gamma));
-                }
-            }
-            (signal, None)
+                check(c, &cons, &w).err().map(|e| (c, e))
+            });
+            (fell, signal, failure)
         })
         .reduce(
-            || (0.0, None),
+            || (0, 0.0, None),
             |a, b| {
-                let first = match (a.1, b.1) {
+                let first = match (a.2, b.2) {
                     (Some(x), Some(y)) => Some(if x.0 <= y.0 { x } else { y }),
                     (x, y) => x.or(y),
                 };
-                (a.0.max(b.0), first)
+                (a.0 + b.0, a.1.max(b.1), first)
             },
         );
     match failure {
         Some((_, r)) => Err(r),
-        None => Ok(signal),
+        None => Ok((fell, signal)),
     }
 }
