@@ -10,8 +10,6 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use sph::{Counters, SimState, Simulation, Vector};
-
 use crate::record::{RunSpec, code_version, write_atomic};
 
 const MAGIC: &[u8; 16] = b"sphbench-ckpt-1\n";
@@ -47,7 +45,7 @@ pub struct Progress {
 pub struct Header {
     pub code_version: String,
     pub crate_version: String,
-    /// "sph" (the mesh solver will add its own).
+    /// "sph" or "fvm" ([`crate::solver::Solver::kind`]).
     pub solver: String,
     pub spec: RunSpec,
     pub progress: Progress,
@@ -74,22 +72,22 @@ impl Checkpoint {
         }
     }
 
-    fn put_f64(&mut self, name: &str, v: Vec<f64>) {
+    pub fn put_f64(&mut self, name: &str, v: Vec<f64>) {
         self.arrays.insert(name.into(), Array::F64(v));
     }
 
-    fn put_u32(&mut self, name: &str, v: Vec<u32>) {
+    pub fn put_u32(&mut self, name: &str, v: Vec<u32>) {
         self.arrays.insert(name.into(), Array::U32(v));
     }
 
-    fn take_f64(&mut self, name: &str) -> Result<Vec<f64>> {
+    pub fn take_f64(&mut self, name: &str) -> Result<Vec<f64>> {
         match self.arrays.remove(name) {
             Some(Array::F64(v)) => Ok(v),
             _ => bail!("checkpoint has no f64 array '{name}'"),
         }
     }
 
-    fn take_u32(&mut self, name: &str) -> Result<Vec<u32>> {
+    pub fn take_u32(&mut self, name: &str) -> Result<Vec<u32>> {
         match self.arrays.remove(name) {
             Some(Array::U32(v)) => Ok(v),
             _ => bail!("checkpoint has no u32 array '{name}'"),
@@ -217,86 +215,6 @@ impl<'a> Cursor<'a> {
     fn u32(&mut self) -> Result<u32> {
         Ok(u32::from_le_bytes(self.take(4)?.try_into()?))
     }
-}
-
-#[derive(Serialize, Deserialize)]
-struct SphScalars {
-    t: f64,
-    step: u64,
-    dt_next: f64,
-    reordered_at: Option<u64>,
-    counters: Counters,
-}
-
-fn flat<const D: usize>(v: &[Vector<D>]) -> Vec<f64> {
-    v.iter().flat_map(|x| x.iter().copied()).collect()
-}
-
-fn unflat<const D: usize>(v: &[f64], name: &str) -> Result<Vec<Vector<D>>> {
-    ensure!(
-        v.len().is_multiple_of(D),
-        "array '{name}' does not hold {D}-vectors"
-    );
-    Ok(v.chunks_exact(D)
-        .map(Vector::<D>::from_column_slice)
-        .collect())
-}
-
-/// Put an SPH simulation's state into `c`.
-pub fn save_sph<const D: usize>(c: &mut Checkpoint, sim: &Simulation<D>) -> Result<()> {
-    let s = sim.state();
-    c.header.scalars = serde_json::to_value(SphScalars {
-        t: s.t,
-        step: s.step,
-        dt_next: s.dt_next,
-        reordered_at: s.reordered_at,
-        counters: s.counters,
-    })?;
-    c.put_f64("x", flat(&s.x));
-    c.put_f64("v", flat(&s.v));
-    c.put_f64("a", flat(&s.a));
-    for (name, v) in [
-        ("u", s.u),
-        ("m", s.m),
-        ("h", s.h),
-        ("dudt", s.dudt),
-        ("rho", s.rho),
-        ("p", s.p),
-    ] {
-        c.put_f64(name, v);
-    }
-    c.put_u32("tag", s.tag);
-    c.put_u32("id", s.id);
-    Ok(())
-}
-
-/// Restore an SPH simulation built from the same scene and configuration from `c`.
-pub fn load_sph<const D: usize>(c: &mut Checkpoint, sim: &mut Simulation<D>) -> Result<()> {
-    let sc: SphScalars = serde_json::from_value(c.header.scalars.clone())
-        .context("checkpoint scalars are not those of an SPH run")?;
-    let vecs = |c: &mut Checkpoint, name: &str| -> Result<Vec<Vector<D>>> {
-        unflat(&c.take_f64(name)?, name)
-    };
-    let state = SimState {
-        t: sc.t,
-        step: sc.step,
-        dt_next: sc.dt_next,
-        reordered_at: sc.reordered_at,
-        counters: sc.counters,
-        x: vecs(c, "x")?,
-        v: vecs(c, "v")?,
-        a: vecs(c, "a")?,
-        u: c.take_f64("u")?,
-        m: c.take_f64("m")?,
-        h: c.take_f64("h")?,
-        dudt: c.take_f64("dudt")?,
-        rho: c.take_f64("rho")?,
-        p: c.take_f64("p")?,
-        tag: c.take_u32("tag")?,
-        id: c.take_u32("id")?,
-    };
-    sim.restore(state)?;
-    Ok(())
 }
 
 #[cfg(test)]

@@ -8,13 +8,14 @@ mod measure;
 mod record;
 mod run;
 mod snapshot_file;
+mod solver;
 mod verify;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use sph::{GradientKind, KernelKind, LimiterKind, SchemeKind};
+use sph::{GradientKind, KernelKind, LimiterKind};
 
 #[derive(Parser)]
 #[command(
@@ -74,12 +75,13 @@ struct RunArgs {
     /// Problem name (see the list below).
     #[arg(required_unless_present = "resume")]
     problem: Option<String>,
-    /// Hydrodynamics scheme: ssph, disph or gsph.
+    /// Hydrodynamics scheme: ssph, disph, gsph, or fvm (the finite-volume mesh, MUSCL-HLLC;
+    /// its --n is cells per unit length; the SPH-only options below are an error with it).
     #[arg(long, default_value = "ssph")]
     scheme: String,
-    /// Gradient operator: std, j-ia or i-ia.
-    #[arg(long, default_value = "std")]
-    gradient: String,
+    /// Gradient operator: std (default), j-ia or i-ia.
+    #[arg(long)]
+    gradient: Option<String>,
     /// GSPH MUSCL limiter: none (first order), minmod, van-albada, van-leer (default), superbee.
     #[arg(long)]
     limiter: Option<String>,
@@ -102,8 +104,8 @@ struct RunArgs {
     #[arg(long, allow_negative_numbers = true, value_parser = args::positive)]
     neighbours: Option<f64>,
     /// Smoothing kernel: quintic (default, the study's), cubic, wendland-c2, wendland-c4.
-    #[arg(long, default_value = "quintic")]
-    kernel: String,
+    #[arg(long)]
+    kernel: Option<String>,
     /// End time (default: the problem's).
     #[arg(long, allow_negative_numbers = true, value_parser = args::positive)]
     t_end: Option<f64>,
@@ -216,7 +218,21 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         let (Some(problem), Some(out)) = (a.problem, a.out) else {
             anyhow::bail!("a problem and --out are needed (or --resume DIR)");
         };
-        let gradient = a.gradient.parse::<GradientKind>()?;
+        let scheme = a.scheme.parse::<solver::Method>()?;
+        if scheme == solver::Method::Fvm {
+            let given = [
+                ("--gradient", a.gradient.is_some()),
+                ("--kernel", a.kernel.is_some()),
+            ];
+            if let Some((flag, _)) = given.iter().find(|g| g.1) {
+                anyhow::bail!("{flag} does not apply to --scheme fvm");
+            }
+        }
+        let gradient = a
+            .gradient
+            .as_deref()
+            .unwrap_or("std")
+            .parse::<GradientKind>()?;
         if a.kappa_max.is_some() && gradient == GradientKind::Std {
             anyhow::bail!("--kappa-max only applies to the j-ia and i-ia gradients");
         }
@@ -225,7 +241,11 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
             gsph_gradh: a.gsph_gradh,
             kappa_max: a.kappa_max,
             neighbours: a.neighbours,
-            kernel: a.kernel.parse::<KernelKind>()?,
+            kernel: a
+                .kernel
+                .as_deref()
+                .unwrap_or("quintic")
+                .parse::<KernelKind>()?,
             t_end: a.t_end,
             outputs: a.outputs,
             format: a.format,
@@ -236,7 +256,7 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
             interrupt_at_step: a.interrupt_at_step,
             ..run::RunOptions::new(
                 &problem,
-                a.scheme.parse::<SchemeKind>()?,
+                scheme,
                 gradient,
                 a.limiter.map(|l| l.parse::<LimiterKind>()).transpose()?,
                 resolution(a.n, &problem)?,
@@ -245,17 +265,23 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         (run::execute(&opts, Some(&out))?, out)
     };
     let (rec, out) = rec;
-    let label = format!(
-        "{} {} {} n={}",
-        rec.spec.problem, rec.spec.scheme, rec.spec.gradient, rec.spec.n
-    );
+    let mesh = rec.spec.scheme == solver::Method::Fvm.to_string();
+    let label = if mesh {
+        format!("{} fvm n={}", rec.spec.problem, rec.spec.n)
+    } else {
+        format!(
+            "{} {} {} n={}",
+            rec.spec.problem, rec.spec.scheme, rec.spec.gradient, rec.spec.n
+        )
+    };
     println!(
-        "{label}: {} after {} steps, t = {}, {:.3} s, {:.3e} particle-updates/s/core",
+        "{label}: {} after {} steps, t = {}, {:.3} s, {:.3e} {}-updates/s/core",
         rec.status,
         rec.steps,
         rec.t_reached,
         rec.wall_seconds,
-        rec.particle_updates_per_second_per_core
+        rec.particle_updates_per_second_per_core,
+        if mesh { "cell" } else { "particle" }
     );
     for (k, v) in &rec.metrics {
         println!("  {k} = {v:.6e}");

@@ -31,6 +31,7 @@ use crate::record::{
     RunRecord, RunSpec, code_version, read_record, workspace_root, write_atomic, write_json,
 };
 use crate::run::{self, RunOptions, execute};
+use crate::solver::Method;
 
 /// Resolution preset; each problem names its own `n` for each (`Problem::resolutions`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -119,7 +120,9 @@ pub struct MatrixArgs {
     /// Resolution for every problem, instead of the preset's.
     #[arg(long, allow_negative_numbers = true, value_parser = crate::args::positive_int)]
     pub n: Option<usize>,
-    /// Only these schemes (comma-separated: ssph, disph, gsph).
+    /// Only these schemes (comma-separated: ssph, disph, gsph, fvm). The mesh (fvm) runs once
+    /// per problem and resolution, and is left out when --gradients, --limiters or
+    /// --first-order narrow the selection to particle choices.
     #[arg(long, value_delimiter = ',')]
     pub schemes: Option<Vec<String>>,
     /// Only these gradients (comma-separated: std, j-ia, i-ia).
@@ -190,17 +193,22 @@ pub fn first_order_combinations() -> Vec<(SchemeKind, GradientKind, Option<Limit
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Case {
     pub problem: String,
-    pub scheme: SchemeKind,
-    pub gradient: GradientKind,
+    pub scheme: Method,
+    /// None for the mesh.
+    pub gradient: Option<GradientKind>,
     /// gsph only.
     pub limiter: Option<LimiterKind>,
     pub n: usize,
 }
 
 impl Case {
-    /// `<problem>-<scheme>-<gradient>[-<limiter>]-n<N>`.
+    /// `<problem>-<scheme>[-<gradient>][-<limiter>]-n<N>`.
     pub fn id(&self) -> String {
-        let mut id = format!("{}-{}-{}", self.problem, self.scheme, self.gradient);
+        let mut id = format!("{}-{}", self.problem, self.scheme);
+        if let Some(g) = self.gradient {
+            id.push('-');
+            id.push_str(g.name());
+        }
         if let Some(l) = self.limiter {
             id.push('-');
             id.push_str(l.name());
@@ -213,7 +221,10 @@ impl Case {
         Some(Self {
             problem: spec.problem.clone(),
             scheme: spec.scheme.parse().ok()?,
-            gradient: spec.gradient.parse().ok()?,
+            gradient: match spec.gradient.as_str() {
+                run::NOT_APPLICABLE => None,
+                g => Some(g.parse().ok()?),
+            },
             limiter: spec.limiter.as_deref().map(str::parse).transpose().ok()?,
             n: spec.n,
         })
@@ -234,7 +245,7 @@ impl Case {
             ..RunOptions::new(
                 &self.problem,
                 self.scheme,
-                self.gradient,
+                self.gradient.unwrap_or(GradientKind::Std),
                 self.limiter,
                 self.n,
             )
@@ -333,19 +344,19 @@ fn rows_on_disk(out: &Path, selection: &[Case]) -> Result<Vec<Row>> {
 fn select(args: &MatrixArgs) -> Result<Vec<Case>> {
     fn parse_list<T: std::str::FromStr>(list: &Option<Vec<String>>) -> Result<Option<Vec<T>>>
     where
-        T::Err: std::error::Error + Send + Sync + 'static,
+        T::Err: Into<anyhow::Error>,
     {
         list.as_ref()
             .map(|v| {
                 v.iter()
                     .map(|s| s.trim())
                     .filter(|s| !s.is_empty())
-                    .map(|s| s.parse::<T>().map_err(anyhow::Error::from))
+                    .map(|s| s.parse::<T>().map_err(Into::into))
                     .collect()
             })
             .transpose()
     }
-    let schemes: Option<Vec<SchemeKind>> = parse_list(&args.schemes)?;
+    let schemes: Option<Vec<Method>> = parse_list(&args.schemes)?;
     let gradients: Option<Vec<GradientKind>> = parse_list(&args.gradients)?;
     let limiters: Option<Vec<LimiterKind>> = parse_list(&args.limiters)?;
     if args.n == Some(0) {
@@ -360,13 +371,18 @@ fn select(args: &MatrixArgs) -> Result<Vec<Case>> {
         combos.extend(first_order_combinations());
     }
     combos.retain(|&(s, g, l)| {
-        schemes.as_ref().is_none_or(|v| v.contains(&s))
+        schemes.as_ref().is_none_or(|v| v.contains(&Method::Sph(s)))
             && gradients.as_ref().is_none_or(|v| v.contains(&g))
             && match (l, &limiters) {
                 (Some(l), Some(v)) => v.contains(&l),
                 _ => true,
             }
     });
+    // the mesh reference, unless the selection names particle-only choices
+    let mesh = schemes.as_ref().is_none_or(|v| v.contains(&Method::Fvm))
+        && gradients.is_none()
+        && limiters.is_none()
+        && !args.first_order;
     let mut seen = BTreeSet::new();
     let mut cases = Vec::new();
     for name in args
@@ -385,11 +401,20 @@ fn select(args: &MatrixArgs) -> Result<Vec<Case>> {
         };
         cases.extend(combos.iter().map(|&(scheme, gradient, limiter)| Case {
             problem: name.to_string(),
-            scheme,
-            gradient,
+            scheme: scheme.into(),
+            gradient: Some(gradient),
             limiter,
             n,
         }));
+        if mesh {
+            cases.push(Case {
+                problem: name.to_string(),
+                scheme: Method::Fvm,
+                gradient: None,
+                limiter: None,
+                n,
+            });
+        }
     }
     if cases.is_empty() {
         bail!("no cases selected (check --problems, --schemes, --gradients and --limiters)");
@@ -712,7 +737,7 @@ pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
                 c.id(),
                 c.problem.clone(),
                 c.scheme.to_string(),
-                c.gradient.to_string(),
+                c.gradient.map(|g| g.to_string()).unwrap_or_default(),
                 c.limiter.map(|l| l.to_string()).unwrap_or_default(),
                 c.n.to_string(),
             ];
@@ -780,8 +805,8 @@ fn results_json(rows: &[Row]) -> Result<serde_json::Value> {
                     "status": "error",
                     "spec": {
                         "problem": r.case.problem,
-                        "scheme": r.case.scheme.name(),
-                        "gradient": r.case.gradient.name(),
+                        "scheme": r.case.scheme.to_string(),
+                        "gradient": r.case.gradient.map(|g| g.name()),
                         "limiter": r.case.limiter.map(|l| l.name()),
                         "n": r.case.n,
                     },
@@ -858,8 +883,8 @@ mod tests {
     ) -> Case {
         Case {
             problem: problem.into(),
-            scheme: s,
-            gradient: g,
+            scheme: s.into(),
+            gradient: Some(g),
             limiter: l,
             n,
         }
@@ -931,8 +956,13 @@ mod tests {
         assert_eq!(fo.len(), 3);
         assert!(fo.iter().all(|x| x.2 == Some(LimiterKind::None)));
 
-        assert_eq!(select(&args(&["--problems", "sod"])).unwrap().len(), 18);
-        assert_eq!(select(&args(&[])).unwrap().len(), 36);
+        // 18 particle combinations and the mesh, per problem
+        let sod = select(&args(&["--problems", "sod"])).unwrap();
+        assert_eq!(sod.len(), 19);
+        assert_eq!(sod.last().unwrap().id(), "sod-fvm-n400");
+        assert_eq!(select(&args(&[])).unwrap().len(), 38);
+        let mesh = select(&args(&["--problems", "sod", "--schemes", "fvm,ssph"])).unwrap();
+        assert_eq!(mesh.len(), 4);
         assert_eq!(
             select(&args(&["--problems", "sod", "--first-order"]))
                 .unwrap()

@@ -10,7 +10,10 @@ use std::path::Path;
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct RunSpec {
     pub problem: String,
+    /// ssph, disph, gsph, or fvm (the mesh).
     pub scheme: String,
+    /// std, j-ia or i-ia; "-" for the mesh (as `kernel`; its `neighbours` and `kappa_max`
+    /// are 0).
     pub gradient: String,
     /// Only for gsph; null otherwise.
     pub limiter: Option<String>,
@@ -63,6 +66,7 @@ pub struct RunRecord {
     /// Quantities measured over time: metric -> [[t, value], ...].
     #[serde(default)]
     pub series: BTreeMap<String, Vec<(f64, f64)>>,
+    /// Particles, or cells for the mesh.
     pub particles: usize,
     pub steps: u64,
     pub t_reached: f64,
@@ -72,13 +76,16 @@ pub struct RunRecord {
     /// divides by this).
     #[serde(default)]
     pub cores_used: usize,
+    /// Particle (or cell) updates per wall second per core: elements x steps / (wall x cores).
     pub particle_updates_per_second_per_core: f64,
-    /// Ordered pair interactions (i, j) of the force passes per wall second.
+    /// Ordered pair interactions (i, j) of the force passes per wall second; for the mesh,
+    /// face fluxes (two RK2 stages x one face per cell and axis) per wall second.
     pub pair_interactions_per_second: f64,
-    /// Work and fallback counters: pair interactions, h iterations, neighbour re-searches,
-    /// IA particles (summed over evaluations) and evaluations that fell back to the kernel
-    /// gradient, GSPH pairs done first order because reconstruction went non-positive.
-    pub counters: sph::Counters,
+    /// The solver's work and fallback counters. SPH: force evaluations, pair interactions,
+    /// h iterations, neighbour re-searches, IA particles (summed over evaluations) that fell
+    /// back to the kernel gradient, GSPH pairs done first order because reconstruction went
+    /// non-positive. Mesh: cell updates, face fluxes, faces done first order for positivity.
+    pub counters: serde_json::Value,
     /// Relative change of total energy between t = 0 and the end; null when the end state
     /// is not finite (a failed run).
     pub energy_drift: Option<f64>,

@@ -10,19 +10,22 @@ use std::time::Instant;
 use problems::Problem;
 use sph::{GradientKind, KernelKind, LimiterKind, SchemeKind, Simulation, SolverConfig};
 
-use crate::checkpoint::{self, Checkpoint, Header, Progress};
+use crate::checkpoint::{Checkpoint, Header, Progress};
 use crate::interrupt;
 use crate::record::{
     FailureRecord, RunRecord, RunSpec, code_version, profiles_csv, read_record, write_atomic,
     write_json,
 };
 use crate::snapshot_file::{self, Format};
+use crate::solver::{self, Method, Solver};
 
 /// What to run; validated choices only.
 #[derive(Clone, Debug)]
 pub struct RunOptions {
     pub problem: String,
-    pub scheme: SchemeKind,
+    /// An SPH scheme or the mesh; for the mesh the SPH options below must keep their
+    /// defaults (they do not apply).
+    pub scheme: Method,
     pub gradient: GradientKind,
     /// GSPH limiter (None: the default, van Leer); must be None for other schemes.
     pub limiter: Option<LimiterKind>,
@@ -57,14 +60,14 @@ impl RunOptions {
     /// The problem's defaults for everything but the combination and the resolution.
     pub fn new(
         problem: &str,
-        scheme: SchemeKind,
+        scheme: impl Into<Method>,
         gradient: GradientKind,
         limiter: Option<LimiterKind>,
         n: usize,
     ) -> Self {
         Self {
             problem: problem.to_string(),
-            scheme,
+            scheme: scheme.into(),
             gradient,
             limiter,
             ia_gradh: false,
@@ -86,18 +89,29 @@ impl RunOptions {
 
     /// The options that reproduce a recorded run.
     pub fn from_spec(spec: &RunSpec) -> Result<Self> {
+        let scheme: Method = spec.scheme.parse()?;
+        let format = Some(spec.snapshot_format.parse()?);
+        let (t_end, outputs) = (Some(spec.t_end), spec.outputs);
+        if scheme == Method::Fvm {
+            return Ok(Self {
+                t_end,
+                outputs,
+                format,
+                ..Self::new(&spec.problem, scheme, GradientKind::Std, None, spec.n)
+            });
+        }
         Ok(Self {
             ia_gradh: spec.ia_gradh,
             gsph_gradh: spec.gsph_gradh,
             kappa_max: Some(spec.kappa_max),
             neighbours: Some(spec.neighbours),
             kernel: spec.kernel.parse()?,
-            t_end: Some(spec.t_end),
-            outputs: spec.outputs,
-            format: Some(spec.snapshot_format.parse()?),
+            t_end,
+            outputs,
+            format,
             ..Self::new(
                 &spec.problem,
-                spec.scheme.parse()?,
+                scheme,
                 spec.gradient.parse()?,
                 spec.limiter.as_deref().map(str::parse).transpose()?,
                 spec.n,
@@ -111,11 +125,12 @@ impl RunOptions {
         problems::with_problem!(&problem, p => self.spec_dim(p.as_ref()))
     }
 
-    /// The solver configuration of these options.
-    pub fn config(&self) -> SolverConfig {
+    /// The particle solver's configuration of these options (None for the mesh).
+    pub fn config(&self) -> Option<SolverConfig> {
+        let scheme = self.scheme.sph()?;
         let def = SolverConfig::default();
-        SolverConfig {
-            scheme: self.scheme,
+        Some(SolverConfig {
+            scheme,
             gradient: self.gradient,
             limiter: self.limiter,
             ia_gradh: self.ia_gradh,
@@ -125,7 +140,7 @@ impl RunOptions {
             threads: self.threads,
             kappa_max: self.kappa_max.unwrap_or(def.kappa_max),
             ..def
-        }
+        })
     }
 
     /// Check what can be checked before running: the spec, the times and the memory need.
@@ -142,16 +157,40 @@ impl RunOptions {
         {
             bail!("--checkpoint-every must be a positive number of minutes, got {m}");
         }
-        check_memory(
-            problem.particle_count(self.n),
-            D,
-            self.scheme,
-            spec.neighbours,
-        )
+        let elements = self.elements(problem);
+        let need = elements
+            * match self.scheme {
+                Method::Sph(scheme) => bytes_per_particle(D, scheme, spec.neighbours),
+                Method::Fvm => bytes_per_cell(D),
+            };
+        check_memory(need, elements, self.scheme)
     }
 
     fn spec_dim<const D: usize>(&self, problem: &dyn Problem<D>) -> Result<RunSpec> {
-        let cfg = self.config();
+        let snapshot_format = self
+            .format
+            .unwrap_or_else(|| Format::default_for(self.elements(problem)))
+            .to_string();
+        let t_end = self.t_end.unwrap_or(problem.t_end());
+        let Some(cfg) = self.config() else {
+            self.check_mesh_options()?;
+            return Ok(RunSpec {
+                problem: problem.name().to_string(),
+                scheme: self.scheme.to_string(),
+                gradient: NOT_APPLICABLE.into(),
+                limiter: None,
+                kernel: NOT_APPLICABLE.into(),
+                neighbours: 0.0,
+                n: self.n,
+                t_end,
+                outputs: self.outputs,
+                dimension: D,
+                ia_gradh: false,
+                gsph_gradh: false,
+                kappa_max: 0.0,
+                snapshot_format,
+            });
+        };
         let neighbours = cfg.validate(D).map_err(flag_names)?;
         Ok(RunSpec {
             problem: problem.name().to_string(),
@@ -161,19 +200,58 @@ impl RunOptions {
             kernel: cfg.kernel.to_string(),
             neighbours,
             n: self.n,
-            t_end: self.t_end.unwrap_or(problem.t_end()),
+            t_end,
             outputs: self.outputs,
             dimension: D,
             ia_gradh: cfg.ia_gradh,
             gsph_gradh: cfg.gsph_gradh,
             kappa_max: cfg.kappa_max,
-            snapshot_format: self
-                .format
-                .unwrap_or_else(|| Format::default_for(problem.particle_count(self.n)))
-                .to_string(),
+            snapshot_format,
+        })
+    }
+
+    /// The SPH-only options are an error with the mesh (the gradient is checked where it is
+    /// parsed: here it is always the default).
+    fn check_mesh_options(&self) -> Result<()> {
+        let given = [
+            ("--limiter", self.limiter.is_some()),
+            ("--ia-gradh", self.ia_gradh),
+            ("--gsph-gradh", self.gsph_gradh),
+            ("--kappa-max", self.kappa_max.is_some()),
+            ("--neighbours", self.neighbours.is_some()),
+            ("--kernel", self.kernel != KernelKind::Quintic),
+        ];
+        if let Some((flag, _)) = given.iter().find(|g| g.1) {
+            bail!("{flag} does not apply to --scheme fvm (the mesh uses MUSCL with minmod)");
+        }
+        Ok(())
+    }
+
+    /// Particles or cells of the run.
+    fn elements<const D: usize>(&self, problem: &dyn Problem<D>) -> f64 {
+        match self.scheme {
+            Method::Sph(_) => problem.particle_count(self.n),
+            Method::Fvm => solver::mesh_cells(problem, self.n),
+        }
+    }
+
+    /// Build the solver these options ask for, at t = 0.
+    fn build<const D: usize>(&self, problem: &dyn Problem<D>) -> Result<Box<dyn Solver<D>>> {
+        Ok(match self.config() {
+            Some(cfg) => {
+                let scene = problem.scene(self.n)?;
+                Box::new(
+                    Simulation::new(scene.particles, scene.domain, scene.gamma, &cfg)
+                        .map_err(flag_names)?,
+                )
+            }
+            None => Box::new(solver::build_mesh(problem, self.n, self.threads)?),
         })
     }
 }
+
+/// What a mesh run records for the SPH-only fields of its spec (gradient, kernel).
+pub const NOT_APPLICABLE: &str = "-";
 
 /// Run into `out` (if given): written into a staging directory beside it and swapped in
 /// whole when the run ends, so `out` never holds a mix of two runs.
@@ -369,6 +447,12 @@ fn bytes_per_particle(dim: usize, scheme: SchemeKind, neighbours: f64) -> f64 {
     400.0 + neighbours * per_neighbour * scheme_factor
 }
 
+/// Rough bytes per mesh cell: four state arrays (conserved and primitive, step and stage),
+/// one flux array per axis and the slope scratch, each of D + 2 words, plus the tag.
+fn bytes_per_cell(dim: usize) -> f64 {
+    (5.0 + dim as f64) * (dim as f64 + 2.0) * 8.0 + 4.0
+}
+
 /// MemAvailable of /proc/meminfo in bytes (None where there is no such file).
 fn available_memory() -> Option<f64> {
     let text = fs::read_to_string("/proc/meminfo").ok()?;
@@ -377,14 +461,18 @@ fn available_memory() -> Option<f64> {
     Some(kb * 1024.0)
 }
 
-/// Refuse a run that would not fit in memory, before allocating anything.
-fn check_memory(particles: f64, dim: usize, scheme: SchemeKind, neighbours: f64) -> Result<()> {
-    let need = particles * bytes_per_particle(dim, scheme, neighbours);
+/// Refuse a run that would not fit in memory (`need` bytes), before allocating anything.
+fn check_memory(need: f64, elements: f64, scheme: Method) -> Result<()> {
+    let what = if scheme == Method::Fvm {
+        "cells"
+    } else {
+        "particles"
+    };
     if let Some(avail) = available_memory()
         && need > avail
     {
         bail!(
-            "the run needs about {:.1} GiB for {particles:.3e} particles, but only {:.1} GiB of \
+            "the run needs about {:.1} GiB for {elements:.3e} {what}, but only {:.1} GiB of \
              memory is available: lower --n",
             need / GIB,
             avail / GIB
@@ -443,27 +531,24 @@ fn run_dim<const D: usize>(
         a.1 |= same && b.1;
         same
     });
-    let cfg = opts.config();
     let spec = opts.spec_dim(problem)?;
     let format: Format = spec.snapshot_format.parse()?;
+    let bar = progress_bar(opts.progress, &spec);
+    let clock = Instant::now();
+    let mut sim = opts.build(problem)?;
+    let mut wall = clock.elapsed().as_secs_f64();
     if let Some(c) = &resume {
         ensure!(
-            c.header.spec == spec && c.header.solver == "sph",
+            c.header.spec == spec && c.header.solver == sim.kind(),
             "the checkpoint's run ({:?}) is not the one asked for ({spec:?})",
             c.header.spec
         );
     }
-    let scene = problem.scene(opts.n)?;
-    let bar = progress_bar(opts.progress, &spec);
-    let clock = Instant::now();
-    let mut sim =
-        Simulation::new(scene.particles, scene.domain, scene.gamma, &cfg).map_err(flag_names)?;
-    let mut wall = clock.elapsed().as_secs_f64();
     let start_totals = sim.totals();
     let start = sim.snapshot();
     let mut done = Progress::default();
     if let Some(mut c) = resume {
-        checkpoint::load_sph(&mut c, &mut sim)?;
+        sim.load(&mut c)?;
         done = c.header.progress;
         wall = done.wall_seconds;
     }
@@ -472,12 +557,12 @@ fn run_dim<const D: usize>(
     let mut interrupted = None;
     let every = opts.checkpoint_every.map(|m| m * 60.0);
     let mut last_checkpoint = Instant::now();
-    let save = |sim: &Simulation<D>, done: &Progress, wall: f64| -> Result<()> {
+    let save = |sim: &dyn Solver<D>, done: &Progress, wall: f64| -> Result<()> {
         let Some(d) = &dirs else { return Ok(()) };
         let mut c = Checkpoint::new(Header {
             code_version: code_version(),
             crate_version: env!("CARGO_PKG_VERSION").into(),
-            solver: "sph".into(),
+            solver: sim.kind().into(),
             spec: spec.clone(),
             progress: Progress {
                 wall_seconds: wall,
@@ -486,7 +571,7 @@ fn run_dim<const D: usize>(
             scalars: serde_json::Value::Null,
         });
         let clock = Instant::now();
-        checkpoint::save_sph(&mut c, sim)?;
+        sim.save(&mut c)?;
         let bytes = c.write(&d.staging.join(CHECKPOINT))?;
         eprintln!(
             "checkpoint at step {} (t = {}): {:.1} MB in {:.3} s",
@@ -500,7 +585,7 @@ fn run_dim<const D: usize>(
     while done.next_stop < stops.len() {
         if let Some(sig) = interrupt::requested() {
             // asked to stop on reaching a stop time: checkpoint here, not after another step
-            save(&sim, &done, wall)?;
+            save(sim.as_ref(), &done, wall)?;
             interrupted = Some(sig);
             break;
         }
@@ -535,7 +620,7 @@ fn run_dim<const D: usize>(
                 break;
             }
             Ok(false) => {
-                save(&sim, &done, wall)?;
+                save(sim.as_ref(), &done, wall)?;
                 last_checkpoint = Instant::now();
                 if let Some(sig) = interrupt::requested() {
                     interrupted = Some(sig);
@@ -570,7 +655,6 @@ fn run_dim<const D: usize>(
     }
     bar.finish_and_clear();
     let end_totals = sim.totals();
-    let c = sim.counters();
     let particles = sim.len();
     let threads = sim.threads();
     let cores = cores_used(threads);
@@ -597,8 +681,8 @@ fn run_dim<const D: usize>(
         cores_used: cores,
         particle_updates_per_second_per_core: particles as f64 * sim.steps() as f64
             / (wall * cores as f64),
-        pair_interactions_per_second: c.pairs as f64 / wall,
-        counters: c,
+        pair_interactions_per_second: sim.interactions() as f64 / wall,
+        counters: sim.counters(),
         energy_drift: Some((end_totals.energy - start_totals.energy) / start_totals.energy)
             .filter(|d| d.is_finite()),
         totals_start: start_totals,
@@ -670,9 +754,13 @@ fn progress_bar(show: bool, spec: &RunSpec) -> ProgressBar {
             .expect("static template")
             .progress_chars("=> "),
     );
+    let gradient = Some(&spec.gradient).filter(|g| *g != NOT_APPLICABLE);
     bar.set_prefix(format!(
-        "{} {} {} n={}",
-        spec.problem, spec.scheme, spec.gradient, spec.n
+        "{} {}{} n={}",
+        spec.problem,
+        spec.scheme,
+        gradient.map(|g| format!(" {g}")).unwrap_or_default(),
+        spec.n
     ));
     bar
 }

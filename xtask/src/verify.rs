@@ -6,7 +6,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::process::ExitCode;
 
-use crate::run::{RunOptions, execute};
+use crate::run::{NOT_APPLICABLE, RunOptions, execute};
+use crate::solver::Method;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -23,6 +24,8 @@ struct BoundsFile {
 struct Case {
     problem: String,
     scheme: String,
+    /// Absent for the mesh (fvm).
+    #[serde(default = "not_applicable")]
     gradient: String,
     /// GSPH limiter; absent for other schemes.
     limiter: Option<String>,
@@ -48,6 +51,7 @@ struct Case {
 struct Claim {
     problem: String,
     scheme: String,
+    #[serde(default = "not_applicable")]
     gradient: String,
     #[serde(default)]
     limiter: Option<String>,
@@ -64,11 +68,19 @@ struct Claim {
 /// the end time's bits (None: the problem's).
 type Key = (String, String, String, Option<String>, usize, Option<u64>);
 
+fn not_applicable() -> String {
+    NOT_APPLICABLE.into()
+}
+
 fn label(k: &Key) -> String {
-    let mut s = match &k.3 {
-        Some(l) => format!("{}-{}-{}-{l}-n{}", k.0, k.1, k.2, k.4),
-        None => format!("{}-{}-{}-n{}", k.0, k.1, k.2, k.4),
-    };
+    let mut s = format!("{}-{}", k.0, k.1);
+    for part in [Some(&k.2).filter(|g| *g != NOT_APPLICABLE), k.3.as_ref()]
+        .into_iter()
+        .flatten()
+    {
+        s += &format!("-{part}");
+    }
+    s += &format!("-n{}", k.4);
     if let Some(t) = k.5 {
         s += &format!("-t{}", f64::from_bits(t));
     }
@@ -82,13 +94,21 @@ fn options(k: &Key) -> Result<RunOptions> {
         t_end.is_none_or(|t| t.is_finite() && t > 0.0),
         "t_end must be a positive number"
     );
+    let scheme: Method = k.1.parse()?;
+    let gradient = match (scheme, k.2.as_str()) {
+        // the mesh ignores it; RunOptions needs a value
+        (Method::Fvm, NOT_APPLICABLE) => sph::GradientKind::Std,
+        (Method::Fvm, g) => anyhow::bail!("gradient '{g}' does not apply to the mesh (fvm)"),
+        (Method::Sph(_), NOT_APPLICABLE) => anyhow::bail!("an SPH case needs a gradient"),
+        (Method::Sph(_), g) => g.parse()?,
+    };
     let opts = RunOptions {
         progress: true,
         t_end,
         ..RunOptions::new(
             &k.0,
-            k.1.parse()?,
-            k.2.parse()?,
+            scheme,
+            gradient,
             k.3.as_deref().map(str::parse).transpose()?,
             k.4,
         )

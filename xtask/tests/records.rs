@@ -311,15 +311,18 @@ fn a_run_interrupted_at_a_random_step_resumes_bit_for_bit_in_1d_2d_and_3d() {
             25,
         ),
         ("sedov", "10", "ssph", vec!["--gradient", "i-ia"], 6),
+        ("kh", "32", "fvm", vec!["--t-end", "0.2"], 30),
+        ("sedov", "16", "fvm", vec!["--t-end", "0.01"], 20),
     ] {
         let k = random_step(steps);
         let mut base = vec!["run", problem, "--n", n, "--scheme", scheme];
         base.extend(extra.iter().copied());
-        let whole = format!("{problem}-whole");
-        let cut = format!("{problem}-cut");
+        let whole = format!("{problem}-{scheme}-whole");
+        let cut = format!("{problem}-{scheme}-cut");
         let mut a = base.clone();
         a.extend(["--out", &whole]);
-        assert_eq!(code(&run(&a, &d)), 0);
+        let o = run(&a, &d);
+        assert_eq!(code(&o), 0, "{problem} {scheme}: {}", stderr(&o));
         let ks = k.to_string();
         let mut b = base.clone();
         b.extend(["--out", &cut, "--interrupt-at-step", &ks]);
@@ -661,7 +664,7 @@ fn verify_refuses_unknown_names_and_empty_bounds_before_running_anything() {
 #[test]
 fn inputs_are_checked_with_messages_that_name_the_flag() {
     let d = scratch("inputs");
-    let cases: [(&[&str], &str); 10] = [
+    let cases: [(&[&str], &str); 13] = [
         (&["run", "sod", "--n", "1000000000", "--out", "D"], "memory"),
         (
             &[
@@ -715,6 +718,33 @@ fn inputs_are_checked_with_messages_that_name_the_flag() {
             "--neighbours",
         ),
         (&["matrix", "--jobs", "-1"], "--jobs"),
+        (
+            &[
+                "run",
+                "sod",
+                "--scheme",
+                "fvm",
+                "--gradient",
+                "std",
+                "--out",
+                "D",
+            ],
+            "--gradient",
+        ),
+        (
+            &[
+                "run",
+                "sod",
+                "--scheme",
+                "fvm",
+                "--limiter",
+                "minmod",
+                "--out",
+                "D",
+            ],
+            "--limiter",
+        ),
+        (&["run", "sod", "--scheme", "mesh", "--out", "D"], "fvm"),
     ];
     for (args, needle) in cases {
         let o = run(args, &d);

@@ -1,9 +1,8 @@
 //! How a run of either solver reports progress and stops: [`Status`] after every step,
 //! [`Failure`] `{ t, step, reason }` when the state turns unphysical.
 //!
-//! The particle solver keeps its own reason type (with SPH-only details such as the h solve)
-//! and converts into these; the mesh solver produces them directly. Converted reasons print
-//! the same text and give the same [`FailureReason::class`] as the solver's own.
+//! Both solvers produce these directly; the reason names the element (particle or cell) in
+//! the order of the solver's snapshot.
 
 use std::fmt;
 

@@ -6,8 +6,8 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod diagnostics;
-pub mod driver;
 pub mod domain;
+pub mod driver;
 pub mod failure;
 pub mod riemann;
 pub mod snapshot;
