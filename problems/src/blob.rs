@@ -145,6 +145,16 @@ impl Problem<3> for Blob {
         }
     }
 
+    /// Cells per cloud radius: the study's 200 x 200 x 600 mesh is 20; 10 (100 x 100 x 300) is
+    /// the stored reference here.
+    fn mesh_resolutions(&self) -> Resolutions {
+        Resolutions {
+            quick: 2,
+            standard: 10,
+            paper: 20,
+        }
+    }
+
     fn gamma(&self) -> f64 {
         self.gamma
     }

@@ -143,6 +143,15 @@ impl Problem<2> for KelvinHelmholtz {
         }
     }
 
+    /// The study's meshes: 4096^2 for the paper; 512^2 is the stored reference here.
+    fn mesh_resolutions(&self) -> Resolutions {
+        Resolutions {
+            quick: 64,
+            standard: 512,
+            paper: 4096,
+        }
+    }
+
     fn gamma(&self) -> f64 {
         self.gamma
     }

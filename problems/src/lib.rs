@@ -81,6 +81,11 @@ pub trait Problem<const D: usize>: Sync + Send {
     /// What the resolution parameter `n` means for this problem.
     fn resolution_meaning(&self) -> &'static str;
     fn resolutions(&self) -> Resolutions;
+    /// The mesh solver's `n` (cells per unit length) per preset: by default the particles'
+    /// (particles per unit length), overridden where the study's meshes are finer.
+    fn mesh_resolutions(&self) -> Resolutions {
+        self.resolutions()
+    }
     /// The default resolution of a single run (the standard preset's).
     fn default_n(&self) -> usize {
         self.resolutions().standard
@@ -182,6 +187,10 @@ impl AnyProblem {
 
     pub fn resolutions(&self) -> Resolutions {
         with_problem!(self, p => p.resolutions())
+    }
+
+    pub fn mesh_resolutions(&self) -> Resolutions {
+        with_problem!(self, p => p.mesh_resolutions())
     }
 
     pub fn default_n(&self) -> usize {

@@ -176,21 +176,25 @@ fn problem_help() -> String {
     let mut s = String::from("Problems (resolution --n):\n");
     for p in problems::registry() {
         s += &format!(
-            "  {:<8} {}D  {}\n           --n: {} (default {})\n",
+            "  {:<8} {}D  {}\n           --n: {} (default {}; with --scheme fvm: cells per \
+             unit length, default {})\n",
             p.name(),
             p.dim(),
             p.summary(),
             p.resolution_meaning(),
-            p.default_n()
+            p.default_n(),
+            p.mesh_resolutions().standard
         );
     }
     s
 }
 
-/// Parse a resolution given on the command line.
-fn resolution(n: Option<i64>, problem: &str) -> anyhow::Result<usize> {
+/// Parse a resolution given on the command line (default: the problem's standard one for the
+/// particles or the mesh).
+fn resolution(n: Option<i64>, problem: &str, scheme: solver::Method) -> anyhow::Result<usize> {
     let p = problems::lookup(problem)?;
     match n {
+        None if scheme == solver::Method::Fvm => Ok(p.mesh_resolutions().standard),
         None => Ok(p.default_n()),
         Some(n) if n > 0 => Ok(n as usize),
         Some(n) => anyhow::bail!("resolution --n must be a positive integer, got {n}"),
@@ -259,7 +263,7 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
                 scheme,
                 gradient,
                 a.limiter.map(|l| l.parse::<LimiterKind>()).transpose()?,
-                resolution(a.n, &problem)?,
+                resolution(a.n, &problem, scheme)?,
             )
         };
         (run::execute(&opts, Some(&out))?, out)

@@ -55,8 +55,11 @@ impl fmt::Display for Preset {
 }
 
 /// The problem's resolution for a preset.
-fn preset_n(problem: &problems::AnyProblem, preset: Preset) -> usize {
-    let r = problem.resolutions();
+fn preset_n(problem: &problems::AnyProblem, preset: Preset, scheme: Method) -> usize {
+    let r = match scheme {
+        Method::Sph(_) => problem.resolutions(),
+        Method::Fvm => problem.mesh_resolutions(),
+    };
     match preset {
         Preset::Quick => r.quick,
         Preset::Standard => r.standard,
@@ -395,16 +398,16 @@ fn select(args: &MatrixArgs) -> Result<Vec<Case>> {
             continue;
         }
         let problem = problems::lookup(name)?;
-        let n = match args.n {
-            Some(n) => n,
-            None => preset_n(&problem, args.preset),
+        let n = |scheme| {
+            args.n
+                .unwrap_or_else(|| preset_n(&problem, args.preset, scheme))
         };
         cases.extend(combos.iter().map(|&(scheme, gradient, limiter)| Case {
             problem: name.to_string(),
             scheme: scheme.into(),
             gradient: Some(gradient),
             limiter,
-            n,
+            n: n(scheme.into()),
         }));
         if mesh {
             cases.push(Case {
@@ -412,7 +415,7 @@ fn select(args: &MatrixArgs) -> Result<Vec<Case>> {
                 scheme: Method::Fvm,
                 gradient: None,
                 limiter: None,
-                n,
+                n: n(Method::Fvm),
             });
         }
     }
@@ -1212,19 +1215,25 @@ mod tests {
 
     #[test]
     fn preset_table() {
-        let n = |p: &str, preset| preset_n(&problems::lookup(p).unwrap(), preset);
-        assert_eq!(n("sod", Preset::Quick), 400);
-        assert_eq!(n("123", Preset::Paper), 3200);
-        assert_eq!(n("gresho", Preset::Standard), 64);
-        assert_eq!(n("kh", Preset::Paper), 512);
+        let sph = Method::Sph(SchemeKind::Ssph);
+        let n = |p: &str, preset, s| preset_n(&problems::lookup(p).unwrap(), preset, s);
+        assert_eq!(n("sod", Preset::Quick, sph), 400);
+        assert_eq!(n("123", Preset::Paper, sph), 3200);
+        assert_eq!(n("gresho", Preset::Standard, sph), 64);
+        assert_eq!(n("kh", Preset::Paper, sph), 512);
+        // the study's meshes: KH 4096^2, blob 200 x 200 x 600 (20 cells per cloud radius)
+        assert_eq!(n("kh", Preset::Paper, Method::Fvm), 4096);
+        assert_eq!(n("blob", Preset::Paper, Method::Fvm), 20);
+        assert_eq!(n("sod", Preset::Standard, Method::Fvm), 800);
         // presets grow with the preset's ambition for every problem
         for p in problems::registry() {
-            let r = p.resolutions();
-            assert!(
-                r.quick <= r.standard && r.standard <= r.paper,
-                "{}",
-                p.name()
-            );
+            for r in [p.resolutions(), p.mesh_resolutions()] {
+                assert!(
+                    r.quick <= r.standard && r.standard <= r.paper,
+                    "{}",
+                    p.name()
+                );
+            }
         }
     }
 }

@@ -447,10 +447,11 @@ fn bytes_per_particle(dim: usize, scheme: SchemeKind, neighbours: f64) -> f64 {
     400.0 + neighbours * per_neighbour * scheme_factor
 }
 
-/// Rough bytes per mesh cell: four state arrays (conserved and primitive, step and stage),
-/// one flux array per axis and the slope scratch, each of D + 2 words, plus the tag.
+/// Rough bytes per mesh cell: the solver's arrays (four states, one flux array per axis and
+/// the slope scratch, each of D + 2 words, plus the tag) times 2.7, the ratio of peak RSS to
+/// them measured on KH 512^2 (618 B per cell, snapshot encoding included).
 fn bytes_per_cell(dim: usize) -> f64 {
-    (5.0 + dim as f64) * (dim as f64 + 2.0) * 8.0 + 4.0
+    2.7 * ((5.0 + dim as f64) * (dim as f64 + 2.0) * 8.0 + 4.0)
 }
 
 /// MemAvailable of /proc/meminfo in bytes (None where there is no such file).
