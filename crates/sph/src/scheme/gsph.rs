@@ -10,14 +10,10 @@
 //! Every pair term is bitwise antisymmetric: the reconstruction, the limiters and the
 //! Riemann solver all map (i, j) to (j, i) by exact negations.
 
-use super::{
-    DensityInput, DensityOut, Force, Formulation, PairInput, Pairwise, gradh_under_gradient,
-    mass_density,
-};
+use super::{Force, Formulation, PairInput, Pairwise, gradh_under_gradient};
 use crate::config::SolverConfig;
 use crate::domain::Vector;
 use crate::gradient::PairGradient;
-use crate::kernel::Kernel;
 use crate::limiter::{Limiter, reconstruct};
 use crate::riemann::{Primitive, star_pu};
 use crate::smoothing::Near;
@@ -46,21 +42,6 @@ pub struct Gsph<'a, L> {
 impl<L, const D: usize> Formulation<D> for Gsph<'_, L> {
     const VISCOUS: bool = false;
     const PAIRWISE: bool = true;
-
-    #[inline(always)]
-    fn density<K: Kernel>(
-        kernel: &K,
-        near: &[Near<D>],
-        i: usize,
-        inp: &DensityInput<'_>,
-    ) -> DensityOut {
-        mass_density(kernel, near, i, inp)
-    }
-
-    #[inline]
-    fn pressure(gamma: f64, o: &DensityOut, u: f64) -> f64 {
-        (gamma - 1.0) * o.rho * u
-    }
 
     fn keeps_gradh(cfg: &SolverConfig) -> bool {
         cfg.gsph_gradh && gradh_under_gradient(cfg)

@@ -59,17 +59,23 @@ pub trait Formulation<const D: usize> {
     const PAIRWISE: bool;
 
     /// Solve i's smoothing length on its candidates `near` and take the scheme's density sums
-    /// at the solved h.
+    /// at the solved h (by default the mass density, [`mass_density`]).
+    #[inline(always)]
     fn density<K: Kernel>(
         kernel: &K,
         near: &[Near<D>],
         i: usize,
         inp: &DensityInput<'_>,
-    ) -> DensityOut;
+    ) -> DensityOut {
+        mass_density(kernel, near, i, inp)
+    }
 
     /// Equation of state: the pressure of the force pass from i's density pass and its
-    /// predicted specific internal energy `u`.
-    fn pressure(gamma: f64, o: &DensityOut, u: f64) -> f64;
+    /// predicted specific internal energy `u` (by default P = (gamma - 1) rho u).
+    #[inline]
+    fn pressure(gamma: f64, o: &DensityOut, u: f64) -> f64 {
+        (gamma - 1.0) * o.rho * u
+    }
 
     /// Whether the density pass's grad-h factors enter the forces (else f = 1, Gamma = 0).
     fn keeps_gradh(cfg: &SolverConfig) -> bool;

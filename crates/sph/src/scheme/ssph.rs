@@ -1,14 +1,10 @@
 //! Standard SPH, density-energy formulation with grad-h terms (Springel & Hernquist 2002;
 //! physics.md §2.1) and signal-velocity viscosity with the Balsara switch.
 
-use super::{
-    DensityInput, DensityOut, Force, Formulation, PairInput, Pairwise, Viscosity,
-    gradh_under_gradient, mass_density,
-};
+use super::{Force, Formulation, PairInput, Pairwise, Viscosity, gradh_under_gradient};
 use crate::config::SolverConfig;
 use crate::domain::Vector;
 use crate::gradient::PairGradient;
-use crate::kernel::Kernel;
 use crate::smoothing::Near;
 
 #[derive(Clone, Copy, Debug)]
@@ -22,21 +18,6 @@ pub struct Ssph<'a> {
 impl<const D: usize> Formulation<D> for Ssph<'_> {
     const VISCOUS: bool = true;
     const PAIRWISE: bool = true;
-
-    #[inline(always)]
-    fn density<K: Kernel>(
-        kernel: &K,
-        near: &[Near<D>],
-        i: usize,
-        inp: &DensityInput<'_>,
-    ) -> DensityOut {
-        mass_density(kernel, near, i, inp)
-    }
-
-    #[inline]
-    fn pressure(gamma: f64, o: &DensityOut, u: f64) -> f64 {
-        (gamma - 1.0) * o.rho * u
-    }
 
     fn keeps_gradh(cfg: &SolverConfig) -> bool {
         gradh_under_gradient(cfg)
