@@ -8,7 +8,7 @@ use std::f64::consts::PI;
 use sph::{Domain, Particles, Snapshot, Vector};
 
 use crate::lattice::{cubic, fill, sample};
-use crate::{Metrics, Problem, ProblemError, Profiles, Resolutions, Scene, Series, State, every};
+use crate::{Metrics, Problem, ProblemError, Profiles, Scene, Series, State, every};
 
 pub const TAG_WIND: u32 = 0;
 pub const TAG_CLOUD: u32 = 1;
@@ -137,22 +137,18 @@ impl Problem<3> for Blob {
         "wind particles per cloud radius (--n 8 gives 1,555,383 particles, the study's 1,555,408); 2 to 16"
     }
 
-    fn resolutions(&self) -> Resolutions {
-        Resolutions {
-            quick: 2,
-            standard: 4,
-            paper: 8,
-        }
+    fn default_n(&self) -> usize {
+        4
+    }
+
+    fn small_n(&self) -> usize {
+        2
     }
 
     /// Cells per cloud radius: the study's 200 x 200 x 600 mesh is 20; 10 (100 x 100 x 300) is
     /// the stored reference here.
-    fn mesh_resolutions(&self) -> Resolutions {
-        Resolutions {
-            quick: 2,
-            standard: 10,
-            paper: 20,
-        }
+    fn default_mesh_n(&self) -> usize {
+        10
     }
 
     fn gamma(&self) -> f64 {

@@ -7,7 +7,7 @@ use std::f64::consts::PI;
 use sph::{Domain, Particles, Snapshot, Vector};
 
 use crate::lattice::{cubic, sample};
-use crate::{Metrics, Problem, ProblemError, Profiles, Resolutions, Scene, State, kinetic_energy};
+use crate::{Metrics, Problem, ProblemError, Profiles, Scene, State, kinetic_energy};
 
 /// Radial bins of the binned L1 of v_phi on [0, R_BINS).
 pub const BINS: usize = 50;
@@ -86,12 +86,12 @@ impl Problem<2> for Gresho {
         "particles per side of the square lattice (--n 64 gives 4096 particles)"
     }
 
-    fn resolutions(&self) -> Resolutions {
-        Resolutions {
-            quick: 32,
-            standard: 64,
-            paper: 128,
-        }
+    fn default_n(&self) -> usize {
+        64
+    }
+
+    fn small_n(&self) -> usize {
+        32
     }
 
     fn gamma(&self) -> f64 {

@@ -8,7 +8,7 @@ use std::f64::consts::PI;
 use sph::{Domain, Particles, Snapshot, Vector};
 
 use crate::lattice::{cubic, sample};
-use crate::{Metrics, Problem, ProblemError, Profiles, Resolutions, Scene, Series, State, every};
+use crate::{Metrics, Problem, ProblemError, Profiles, Scene, Series, State, every};
 
 pub const TAG_LIGHT: u32 = 0;
 pub const TAG_DENSE: u32 = 1;
@@ -135,21 +135,17 @@ impl Problem<2> for KelvinHelmholtz {
         "particles per unit length of the dense layer's square lattice; the light layers hold a 45-degree lattice at half the density, 3/4 n^2 particles in all (--n 512 gives 196,608); a multiple of 4"
     }
 
-    fn resolutions(&self) -> Resolutions {
-        Resolutions {
-            quick: 64,
-            standard: 128,
-            paper: 512,
-        }
+    fn default_n(&self) -> usize {
+        128
+    }
+
+    fn small_n(&self) -> usize {
+        64
     }
 
     /// The study's meshes: 4096^2 for the paper; 512^2 is the stored reference here.
-    fn mesh_resolutions(&self) -> Resolutions {
-        Resolutions {
-            quick: 64,
-            standard: 512,
-            paper: 4096,
-        }
+    fn default_mesh_n(&self) -> usize {
+        512
     }
 
     fn gamma(&self) -> f64 {

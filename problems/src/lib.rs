@@ -42,15 +42,6 @@ pub struct Scene<const D: usize> {
     pub t_end: f64,
 }
 
-/// Resolution parameter `n` of each preset: quick (CI), standard (these machines, about two
-/// hours for the whole matrix), paper (the study's resolution).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Resolutions {
-    pub quick: usize,
-    pub standard: usize,
-    pub paper: usize,
-}
-
 /// Exact or reference curves: one abscissa and named columns of the same length. Column
 /// names follow the snapshots: `rho`, `vx`/`vy`/`vz` (or `vphi`, `vr`), `p`, `u` (internal
 /// energy).
@@ -80,15 +71,16 @@ pub trait Problem<const D: usize>: Sync + Send {
     fn summary(&self) -> &'static str;
     /// What the resolution parameter `n` means for this problem.
     fn resolution_meaning(&self) -> &'static str;
-    fn resolutions(&self) -> Resolutions;
-    /// The mesh solver's `n` (cells per unit length) per preset: by default the particles'
+    /// The resolution of a single run when `--n` is not given (the matrix's sizes are data:
+    /// `reference/presets/*.toml`).
+    fn default_n(&self) -> usize;
+    /// The smallest resolution whose measurements still mean something (tests, metric
+    /// listings).
+    fn small_n(&self) -> usize;
+    /// The mesh solver's default `n` (cells per unit length): by default the particles'
     /// (particles per unit length), overridden where the study's meshes are finer.
-    fn mesh_resolutions(&self) -> Resolutions {
-        self.resolutions()
-    }
-    /// The default resolution of a single run (the standard preset's).
-    fn default_n(&self) -> usize {
-        self.resolutions().standard
+    fn default_mesh_n(&self) -> usize {
+        self.default_n()
     }
     fn gamma(&self) -> f64;
     fn domain(&self) -> Domain<D>;
@@ -185,12 +177,12 @@ impl AnyProblem {
         with_problem!(self, p => p.resolution_meaning())
     }
 
-    pub fn resolutions(&self) -> Resolutions {
-        with_problem!(self, p => p.resolutions())
+    pub fn small_n(&self) -> usize {
+        with_problem!(self, p => p.small_n())
     }
 
-    pub fn mesh_resolutions(&self) -> Resolutions {
-        with_problem!(self, p => p.mesh_resolutions())
+    pub fn default_mesh_n(&self) -> usize {
+        with_problem!(self, p => p.default_mesh_n())
     }
 
     pub fn default_n(&self) -> usize {

@@ -7,7 +7,7 @@ use sph::{Domain, Particles, Snapshot, Vector};
 
 use crate::lattice::{cubic, h_guess};
 use crate::sedov_exact::SedovSolution;
-use crate::{Metrics, Problem, ProblemError, Profiles, Resolutions, Scene, State, even_outputs};
+use crate::{Metrics, Problem, ProblemError, Profiles, Scene, State, even_outputs};
 
 /// Radial bins on [0, 1.2 R(t)] for the binned profiles.
 pub const BINS: usize = 50;
@@ -130,12 +130,12 @@ impl Problem<3> for Sedov {
         "particles per side of the cubic lattice, n^3 in all (--n 64 gives 262,144); 8 to 1024"
     }
 
-    fn resolutions(&self) -> Resolutions {
-        Resolutions {
-            quick: 12,
-            standard: 32,
-            paper: 64,
-        }
+    fn default_n(&self) -> usize {
+        32
+    }
+
+    fn small_n(&self) -> usize {
+        12
     }
 
     fn gamma(&self) -> f64 {
@@ -157,7 +157,7 @@ impl Problem<3> for Sedov {
     /// Ambient gas plus the continuous kernel deposit u = E0 W(r, h) / rho0 with the standard
     /// lattice's h (the particle scene normalises the kernel weights of its own lattice).
     fn initial(&self, x: &Vector<3>) -> State<3> {
-        let h = Self::deposit_h(self.resolutions().standard);
+        let h = Self::deposit_h(self.default_n());
         let w = QuinticSpline.w::<3>(x.norm(), h);
         State {
             rho: self.rho0,

@@ -6,7 +6,7 @@ use sph::riemann::{ExactRiemann, Middle, Primitive, Wave};
 use sph::{Domain, Particles, Snapshot, Vector};
 
 use crate::lattice::{cubic, sample};
-use crate::{Metrics, Problem, ProblemError, Profiles, Resolutions, Scene, State, mean_abs};
+use crate::{Metrics, Problem, ProblemError, Profiles, Scene, State, mean_abs};
 
 /// Particle tag of each side.
 pub const TAG_LEFT: u32 = 0;
@@ -198,12 +198,12 @@ impl Problem<1> for ShockTube {
         "particles per unit length in the denser initial state (equal masses; --n 800 puts 400 particles in [0, 0.5] of Sod)"
     }
 
-    fn resolutions(&self) -> Resolutions {
-        Resolutions {
-            quick: 400,
-            standard: 800,
-            paper: 3200,
-        }
+    fn default_n(&self) -> usize {
+        800
+    }
+
+    fn small_n(&self) -> usize {
+        400
     }
 
     fn gamma(&self) -> f64 {

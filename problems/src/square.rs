@@ -6,7 +6,7 @@
 use sph::{Domain, Particles, Snapshot, Vector};
 
 use crate::lattice::{cubic, fill, sample};
-use crate::{Metrics, Problem, ProblemError, Profiles, Resolutions, Scene, State, kinetic_energy};
+use crate::{Metrics, Problem, ProblemError, Profiles, Scene, State, kinetic_energy};
 
 pub const TAG_LIGHT: u32 = 0;
 pub const TAG_DENSE: u32 = 1;
@@ -65,12 +65,12 @@ impl Problem<2> for Square {
         "particles per side of the dense square; the light gas has the same count per unit length at twice the spacing (--n 64 gives 4096 + 3072 particles); even"
     }
 
-    fn resolutions(&self) -> Resolutions {
-        Resolutions {
-            quick: 32,
-            standard: 64,
-            paper: 64,
-        }
+    fn default_n(&self) -> usize {
+        64
+    }
+
+    fn small_n(&self) -> usize {
+        32
     }
 
     fn gamma(&self) -> f64 {

@@ -1,5 +1,6 @@
 //! sphbench command line: run problems, verify against exact solutions, print exact profiles.
 
+mod cases;
 mod checkpoint;
 mod exact;
 mod interrupt;
@@ -57,6 +58,9 @@ enum Cmd {
     },
     /// Run the scheme x gradient x limiter matrix over problems (resumable; finished runs are skipped)
     Matrix(matrix::MatrixArgs),
+    /// Merge the records of several matrix output directories (e.g. the shards of one preset)
+    /// into one results.csv / results.json, ordered as the unsharded matrix orders them.
+    Collect(matrix::CollectArgs),
     /// Recompute a stored run's metrics from its snapshot files (CSV or npz) and compare
     /// them with its run.json (exit 1 if any differs).
     Measure {
@@ -183,18 +187,18 @@ fn problem_help() -> String {
             p.summary(),
             p.resolution_meaning(),
             p.default_n(),
-            p.mesh_resolutions().standard
+            p.default_mesh_n()
         );
     }
     s
 }
 
-/// Parse a resolution given on the command line (default: the problem's standard one for the
+/// Parse a resolution given on the command line (default: the problem's own, for the
 /// particles or the mesh).
 fn resolution(n: Option<i64>, problem: &str, scheme: solver::Method) -> anyhow::Result<usize> {
     let p = problems::lookup(problem)?;
     match n {
-        None if scheme == solver::Method::Fvm => Ok(p.mesh_resolutions().standard),
+        None if scheme == solver::Method::Fvm => Ok(p.default_mesh_n()),
         None => Ok(p.default_n()),
         Some(n) if n > 0 => Ok(n as usize),
         Some(n) => anyhow::bail!("resolution --n must be a positive integer, got {n}"),
@@ -330,6 +334,7 @@ fn main() -> ExitCode {
             &bounds.unwrap_or_else(|| record::workspace_root().join("reference/verify.json")),
         ),
         Cmd::Matrix(args) => matrix::matrix(args),
+        Cmd::Collect(args) => matrix::collect(args),
         Cmd::Measure { dir } => measure::measure(&dir),
         Cmd::Exact { which } => exact::exact(which).map(|()| ExitCode::SUCCESS),
     };

@@ -1,5 +1,6 @@
-//! `cargo xtask matrix`: every scheme x gradient x limiter combination over a set of problems at
-//! a preset resolution, one run directory per case, resumable.
+//! `cargo xtask matrix`: the cases of a preset ([`crate::cases`]: per problem, combinations x
+//! resolutions and the mesh), one run directory per case, resumable, shardable; and
+//! `cargo xtask collect`, which tabulates the records of several directories as one.
 //!
 //! A case lives in `OUT/<id>/` with `id = <problem>-<scheme>-<gradient>[-<limiter>]-n<N>`. It is
 //! finished when `OUT/<id>/run.json` parses and describes the same case; finished cases are
@@ -12,10 +13,11 @@
 //! (all shards) that has a run.json or an error.txt on disk, including earlier invocations' runs.
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, ValueEnum};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::BTreeSet;
-use std::fmt;
 use std::fs;
+use std::io::IsTerminal;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -23,49 +25,11 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use sph::{GradientKind, LimiterKind, SchemeKind};
-
+use crate::cases::{self, Case, Filter, Preset};
 use crate::checkpoint::Checkpoint;
 use crate::interrupt;
-use crate::record::{
-    RunRecord, RunSpec, code_version, read_record, workspace_root, write_atomic, write_json,
-};
+use crate::record::{RunRecord, read_record, write_atomic, write_json};
 use crate::run::{self, RunOptions, execute};
-use crate::solver::Method;
-
-/// Resolution preset; each problem names its own `n` for each (`Problem::resolutions`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Preset {
-    /// Small runs for a quick look and CI (sod 400, gresho 32, kh 64).
-    Quick,
-    /// What these machines run in reasonable time (sod 800, gresho 64, kh 128).
-    Standard,
-    /// The study's resolution (sod 3200, gresho 128, kh 512).
-    Paper,
-}
-
-impl fmt::Display for Preset {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Preset::Quick => "quick",
-            Preset::Standard => "standard",
-            Preset::Paper => "paper",
-        })
-    }
-}
-
-/// The problem's resolution for a preset.
-fn preset_n(problem: &problems::AnyProblem, preset: Preset, scheme: Method) -> usize {
-    let r = match scheme {
-        Method::Sph(_) => problem.resolutions(),
-        Method::Fvm => problem.mesh_resolutions(),
-    };
-    match preset {
-        Preset::Quick => r.quick,
-        Preset::Standard => r.standard,
-        Preset::Paper => r.paper,
-    }
-}
 
 /// Shard `index` (1-based) of `count`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -114,17 +78,45 @@ go to OUT/results.csv and OUT/results.json.
 Exit status: 0 when every case ran (ok or failed numerically), 1 when any case errored, 2 for bad
 arguments.")]
 pub struct MatrixArgs {
-    /// Resolution preset: quick, standard or paper (each problem's n is listed by `run --help`).
-    #[arg(long, value_enum, default_value_t = Preset::Quick)]
-    pub preset: Preset,
-    /// Comma-separated problems.
-    #[arg(long, value_delimiter = ',', default_value = "sod,123")]
-    pub problems: Vec<String>,
-    /// Resolution for every problem, instead of the preset's.
+    #[command(flatten)]
+    pub select: Selection,
+    /// Run only shard K of N (1-based), chosen by a stable hash (FNV-1a) of the case id.
+    /// Without it, a SLURM array job takes shard SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN + 1
+    /// of SLURM_ARRAY_TASK_COUNT.
+    #[arg(long, value_parser = parse_shard, value_name = "K/N")]
+    pub shard: Option<Shard>,
+    /// Cases run in parallel; with more than one, each run uses --threads (default 1).
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = crate::args::positive_int)]
+    pub jobs: usize,
+    /// Threads per run (0 = all cores). Default: 0 with --jobs 1, else 1.
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::args::count)]
+    pub threads: Option<usize>,
+    /// Output directory (default: reports/runs/matrix-<preset>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Re-run finished cases too (each keeps its previous record until the new run ends).
+    #[arg(long)]
+    pub force: bool,
+    /// Test hook: every case acts as if SIGINT arrived during step K.
+    #[arg(long, hide = true, value_name = "K")]
+    pub interrupt_at_step: Option<u64>,
+}
+
+/// Which cases: a preset, narrowed by the options.
+#[derive(Args, Debug, Clone)]
+pub struct Selection {
+    /// Preset: quick, standard or paper (reference/presets/NAME.toml), or a TOML file of the
+    /// same form. A preset names per problem the combinations and resolutions to run.
+    #[arg(long, default_value = "quick", value_name = "NAME|FILE")]
+    pub preset: String,
+    /// Only these problems of the preset (comma-separated; default: all of them).
+    #[arg(long, value_delimiter = ',')]
+    pub problems: Option<Vec<String>>,
+    /// One resolution for every problem (particles and mesh), instead of the preset's.
     #[arg(long, allow_negative_numbers = true, value_parser = crate::args::positive_int)]
     pub n: Option<usize>,
-    /// Only these schemes (comma-separated: ssph, disph, gsph, fvm). The mesh (fvm) runs once
-    /// per problem and resolution, and is left out when --gradients, --limiters or
+    /// Only these schemes (comma-separated: ssph, disph, gsph, fvm). The mesh (fvm) runs at
+    /// the preset's mesh resolutions, and is left out when --gradients, --limiters or
     /// --first-order narrow the selection to particle choices.
     #[arg(long, value_delimiter = ',')]
     pub schemes: Option<Vec<String>>,
@@ -138,122 +130,6 @@ pub struct MatrixArgs {
     /// Also run first-order GSPH (limiter none) with every gradient.
     #[arg(long)]
     pub first_order: bool,
-    /// Run only shard K of N (1-based), chosen by a stable hash (FNV-1a) of the case id.
-    #[arg(long, value_parser = parse_shard, value_name = "K/N")]
-    pub shard: Option<Shard>,
-    /// Cases run in parallel; with more than one, each run uses --threads (default 1) and no
-    /// progress bar is drawn.
-    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = crate::args::positive_int)]
-    pub jobs: usize,
-    /// Threads per run (0 = all cores). Default: 0 with --jobs 1, else 1.
-    #[arg(long, allow_negative_numbers = true, value_parser = crate::args::count)]
-    pub threads: Option<usize>,
-    /// Output directory (default: runs/matrix-<preset>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Re-run finished cases too (each keeps its previous record until the new run ends).
-    #[arg(long)]
-    pub force: bool,
-    /// Test hook: every case acts as if SIGINT arrived during step K.
-    #[arg(long, hide = true, value_name = "K")]
-    pub interrupt_at_step: Option<u64>,
-}
-
-/// The second-order limiters of the matrix, in order of decreasing dissipation.
-const MATRIX_LIMITERS: [LimiterKind; 4] = [
-    LimiterKind::Minmod,
-    LimiterKind::VanAlbada,
-    LimiterKind::VanLeer,
-    LimiterKind::Superbee,
-];
-
-/// Every combination of the matrix: ssph and disph with each gradient, and gsph with each gradient
-/// and each second-order limiter (18 in all).
-pub fn combinations() -> Vec<(SchemeKind, GradientKind, Option<LimiterKind>)> {
-    let mut out = Vec::new();
-    for &scheme in SchemeKind::ALL {
-        for &gradient in GradientKind::ALL {
-            if scheme == SchemeKind::Gsph {
-                out.extend(MATRIX_LIMITERS.iter().map(|&l| (scheme, gradient, Some(l))));
-            } else {
-                out.push((scheme, gradient, None));
-            }
-        }
-    }
-    out
-}
-
-/// The extra cases of `--first-order`: gsph with limiter none, with each gradient (the gradient
-/// also enters the first-order pair terms).
-pub fn first_order_combinations() -> Vec<(SchemeKind, GradientKind, Option<LimiterKind>)> {
-    GradientKind::ALL
-        .iter()
-        .map(|&g| (SchemeKind::Gsph, g, Some(LimiterKind::None)))
-        .collect()
-}
-
-/// One run of the matrix.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Case {
-    pub problem: String,
-    pub scheme: Method,
-    /// None for the mesh.
-    pub gradient: Option<GradientKind>,
-    /// gsph only.
-    pub limiter: Option<LimiterKind>,
-    pub n: usize,
-}
-
-impl Case {
-    /// `<problem>-<scheme>[-<gradient>][-<limiter>]-n<N>`.
-    pub fn id(&self) -> String {
-        let mut id = format!("{}-{}", self.problem, self.scheme);
-        if let Some(g) = self.gradient {
-            id.push('-');
-            id.push_str(g.name());
-        }
-        if let Some(l) = self.limiter {
-            id.push('-');
-            id.push_str(l.name());
-        }
-        id + &format!("-n{}", self.n)
-    }
-
-    /// The case a record describes (None for a spec this code cannot parse).
-    fn from_spec(spec: &RunSpec) -> Option<Self> {
-        Some(Self {
-            problem: spec.problem.clone(),
-            scheme: spec.scheme.parse().ok()?,
-            gradient: match spec.gradient.as_str() {
-                run::NOT_APPLICABLE => None,
-                g => Some(g.parse().ok()?),
-            },
-            limiter: spec.limiter.as_deref().map(str::parse).transpose().ok()?,
-            n: spec.n,
-        })
-    }
-
-    /// Whether a stored record is this case's finished run: the same full spec (every option
-    /// that changes the result) under the same code version.
-    fn is_current(&self, rec: &RunRecord) -> bool {
-        rec.status != "interrupted"
-            && rec.git_commit == code_version()
-            && self.options(0, false).spec().is_ok_and(|s| s == rec.spec)
-    }
-
-    fn options(&self, threads: usize, progress: bool) -> RunOptions {
-        RunOptions {
-            threads,
-            progress,
-            ..RunOptions::new(
-                &self.problem,
-                self.scheme,
-                self.gradient.unwrap_or(GradientKind::Std),
-                self.limiter,
-                self.n,
-            )
-        }
-    }
 }
 
 /// What is on disk for a case.
@@ -301,128 +177,114 @@ fn finished(dir: &Path, case: &Case) -> Option<RunRecord> {
         .filter(|r| case.is_current(r))
 }
 
-/// Every case recorded in `out` (a run.json, or an error.txt of a case in `selection`):
-/// the selection's cases first in its order, then the others by directory name.
-fn rows_on_disk(out: &Path, selection: &[Case]) -> Result<Vec<Row>> {
-    let mut names: Vec<String> = fs::read_dir(out)
-        .with_context(|| format!("cannot read {}", out.display()))?
-        .filter_map(|e| e.ok())
-        .filter(|e| e.path().is_dir())
-        .filter_map(|e| e.file_name().to_str().map(String::from))
-        .filter(|n| !n.starts_with('.'))
-        .collect();
-    names.sort();
+/// Every case recorded in the directories `outs` (a run.json, or an error.txt of a case in
+/// `selection`): the selection's cases first in its order, then the others by directory name.
+/// A case recorded in several directories appears once: its first current record, else its
+/// first record.
+fn rows_on_disk(outs: &[&Path], selection: &[Case]) -> Result<Vec<Row>> {
+    let mut names: Vec<(String, PathBuf)> = Vec::new();
+    for out in outs {
+        let entries =
+            fs::read_dir(out).with_context(|| format!("cannot read {}", out.display()))?;
+        names.extend(
+            entries
+                .filter_map(|e| e.ok())
+                .filter(|e| e.path().is_dir())
+                .filter_map(|e| e.file_name().to_str().map(String::from))
+                .filter(|n| !n.starts_with('.'))
+                .map(|n| (n.clone(), out.join(n))),
+        );
+    }
     let rank = |name: &str| {
         selection
             .iter()
             .position(|c| c.id() == name)
             .unwrap_or(usize::MAX)
     };
-    names.sort_by_key(|n| rank(n));
-    let mut rows = Vec::new();
-    for name in names {
-        let dir = out.join(&name);
+    // stable: directories in the order given for one name
+    names.sort_by(|a, b| (rank(&a.0), &a.0).cmp(&(rank(&b.0), &b.0)));
+    let mut rows: Vec<Row> = Vec::new();
+    for (name, dir) in names {
         let chosen = selection.iter().find(|c| c.id() == name);
-        if let Ok(rec) = read_record(&dir.join(RUN_JSON))
+        let row = if let Ok(rec) = read_record(&dir.join(RUN_JSON))
             && let Some(case) = Case::from_spec(&rec.spec)
         {
             let current = chosen.unwrap_or(&case).is_current(&rec);
-            rows.push(Row {
+            Row {
                 case,
                 outcome: Outcome::Done(Box::new(rec)),
                 current,
-            });
+            }
         } else if let (Some(case), Ok(msg)) = (chosen, fs::read_to_string(dir.join(ERROR_TXT))) {
-            rows.push(Row {
+            Row {
                 case: case.clone(),
                 outcome: Outcome::Error(msg.trim().to_string()),
                 current: true,
-            });
+            }
+        } else {
+            continue;
+        };
+        match rows.iter_mut().find(|r| r.case == row.case) {
+            Some(old) if !old.current && row.current => *old = row,
+            Some(_) => {}
+            None => rows.push(row),
         }
     }
     Ok(rows)
 }
 
-/// The cases selected by the arguments, ignoring `--shard`.
-fn select(args: &MatrixArgs) -> Result<Vec<Case>> {
-    fn parse_list<T: std::str::FromStr>(list: &Option<Vec<String>>) -> Result<Option<Vec<T>>>
-    where
-        T::Err: Into<anyhow::Error>,
-    {
-        list.as_ref()
-            .map(|v| {
-                v.iter()
-                    .map(|s| s.trim())
-                    .filter(|s| !s.is_empty())
-                    .map(|s| s.parse::<T>().map_err(Into::into))
-                    .collect()
-            })
-            .transpose()
+/// results.csv and results.json of `rows` into `out`.
+fn write_results(out: &Path, rows: &[Row]) -> Result<()> {
+    write_atomic(&out.join("results.csv"), &results_csv(rows)?)?;
+    write_json(&out.join("results.json"), &results_json(rows)?)?;
+    println!(
+        "wrote {} and {}",
+        out.join("results.csv").display(),
+        out.join("results.json").display()
+    );
+    Ok(())
+}
+
+/// Merge the records of several matrix output directories (the shards of one selection, say)
+/// into one results table, as one unsharded matrix would have written it.
+#[derive(Args, Debug, Clone)]
+pub struct CollectArgs {
+    /// Matrix output directories.
+    #[arg(required = true, num_args = 1..)]
+    pub dirs: Vec<PathBuf>,
+    /// Where results.csv and results.json go.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The selection that orders the table (as given to the matrix runs).
+    #[command(flatten)]
+    pub select: Selection,
+}
+
+pub fn collect(args: CollectArgs) -> Result<ExitCode> {
+    let (_, all) = args.select.select()?;
+    for d in &args.dirs {
+        if !d.is_dir() {
+            bail!("{} is not a directory", d.display());
+        }
     }
-    let schemes: Option<Vec<Method>> = parse_list(&args.schemes)?;
-    let gradients: Option<Vec<GradientKind>> = parse_list(&args.gradients)?;
-    let limiters: Option<Vec<LimiterKind>> = parse_list(&args.limiters)?;
-    if args.n == Some(0) {
-        bail!("--n must be a positive integer");
-    }
-    let mut combos = combinations();
-    let first_order = args.first_order
-        || limiters
-            .as_ref()
-            .is_some_and(|l| l.contains(&LimiterKind::None));
-    if first_order {
-        combos.extend(first_order_combinations());
-    }
-    combos.retain(|&(s, g, l)| {
-        schemes.as_ref().is_none_or(|v| v.contains(&Method::Sph(s)))
-            && gradients.as_ref().is_none_or(|v| v.contains(&g))
-            && match (l, &limiters) {
-                (Some(l), Some(v)) => v.contains(&l),
-                _ => true,
-            }
-    });
-    // the mesh reference, unless the selection names particle-only choices
-    let mesh = schemes.as_ref().is_none_or(|v| v.contains(&Method::Fvm))
-        && gradients.is_none()
-        && limiters.is_none()
-        && !args.first_order;
-    let mut seen = BTreeSet::new();
-    let mut cases = Vec::new();
-    for name in args
-        .problems
+    let dirs: Vec<&Path> = args.dirs.iter().map(PathBuf::as_path).collect();
+    let rows = rows_on_disk(&dirs, &all)?;
+    let missing = all
         .iter()
-        .map(|p| p.trim())
-        .filter(|p| !p.is_empty())
-    {
-        if !seen.insert(name.to_string()) {
-            continue;
-        }
-        let problem = problems::lookup(name)?;
-        let n = |scheme| {
-            args.n
-                .unwrap_or_else(|| preset_n(&problem, args.preset, scheme))
-        };
-        cases.extend(combos.iter().map(|&(scheme, gradient, limiter)| Case {
-            problem: name.to_string(),
-            scheme: scheme.into(),
-            gradient: Some(gradient),
-            limiter,
-            n: n(scheme.into()),
-        }));
-        if mesh {
-            cases.push(Case {
-                problem: name.to_string(),
-                scheme: Method::Fvm,
-                gradient: None,
-                limiter: None,
-                n: n(Method::Fvm),
-            });
-        }
-    }
-    if cases.is_empty() {
-        bail!("no cases selected (check --problems, --schemes, --gradients and --limiters)");
-    }
-    Ok(cases)
+        .filter(|c| !rows.iter().any(|r| r.case == **c))
+        .count();
+    fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create output directory {}", args.out.display()))?;
+    write_results(&args.out, &rows)?;
+    println!(
+        "collect: {} record(s) from {} director{}; {missing} of the selection's {} case(s) \
+         have none",
+        rows.len(),
+        dirs.len(),
+        if dirs.len() == 1 { "y" } else { "ies" },
+        all.len()
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 /// A lock on one case, so that two matrix processes on one directory never run it at once.
@@ -497,19 +359,18 @@ fn run_case(
     case: &Case,
     dir: &Path,
     threads: usize,
-    progress: bool,
     interrupt_at_step: Option<u64>,
 ) -> Result<String, String> {
     let clock = Instant::now();
     let resume = resumable(dir, case);
     let result = catch_unwind(AssertUnwindSafe(|| {
         if resume {
-            run::resume(dir, threads, progress, None)
+            run::resume(dir, threads, false, None)
         } else {
             let opts = RunOptions {
                 force: true,
                 interrupt_at_step,
-                ..case.options(threads, progress)
+                ..case.options(threads, false)
             };
             execute(&opts, Some(dir))
         }
@@ -536,6 +397,22 @@ fn run_case(
     }
 }
 
+/// Cases done / total with the time left, drawn on a terminal only.
+fn matrix_bar(terminal: bool, total: usize) -> ProgressBar {
+    if !terminal {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "matrix [{bar:30}] {pos}/{len} cases, {elapsed} elapsed, about {eta} left; {wide_msg}",
+        )
+        .expect("static template")
+        .progress_chars("=> "),
+    );
+    bar
+}
+
 /// Record a case's error in its directory where that is possible and it holds no run
 /// (a previous good record stays); false when it could not be written.
 fn record_error(dir: &Path, msg: &str) -> bool {
@@ -546,24 +423,81 @@ fn record_error(dir: &Path, msg: &str) -> bool {
         && write_atomic(&dir.join(ERROR_TXT), format!("{msg}\n").as_bytes()).is_ok()
 }
 
+impl Selection {
+    fn filter(&self) -> Filter {
+        Filter {
+            problems: self.problems.clone(),
+            schemes: self.schemes.clone(),
+            gradients: self.gradients.clone(),
+            limiters: self.limiters.clone(),
+            first_order: self.first_order,
+            n: self.n,
+        }
+    }
+
+    /// The preset's cases that the options keep, ignoring the shard.
+    fn select(&self) -> Result<(Preset, Vec<Case>)> {
+        let preset = Preset::load(&self.preset)?;
+        let cases = cases::select(&preset, &self.filter())?;
+        Ok((preset, cases))
+    }
+}
+
+/// `--shard`, else the shard of a SLURM array task (1-based from the array's first index).
+fn shard_from(arg: Option<Shard>, env: impl Fn(&str) -> Option<String>) -> Result<Option<Shard>> {
+    if arg.is_some() {
+        return Ok(arg);
+    }
+    let Some(id) = env("SLURM_ARRAY_TASK_ID") else {
+        return Ok(None);
+    };
+    let num = |name: &str| -> Result<Option<u64>> {
+        env(name)
+            .map(|v| {
+                v.trim()
+                    .parse::<u64>()
+                    .map_err(|_| anyhow::anyhow!("{name} = '{v}' is not a whole number"))
+            })
+            .transpose()
+    };
+    let id: u64 = id
+        .trim()
+        .parse()
+        .map_err(|_| anyhow::anyhow!("SLURM_ARRAY_TASK_ID = '{id}' is not a whole number"))?;
+    let count = num("SLURM_ARRAY_TASK_COUNT")?
+        .context("SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not")?;
+    let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+    let index = id
+        .checked_sub(min)
+        .map(|k| k + 1)
+        .filter(|&k| k <= count)
+        .with_context(|| {
+            format!("SLURM array task {id} is outside {min} .. {min} + {count} - 1")
+        })?;
+    Ok(Some(Shard { index, count }))
+}
+
 pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
-    let all = select(&args)?;
+    let (preset, all) = args.select.select()?;
+    let shard = shard_from(args.shard, |k| std::env::var(k).ok())?;
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| workspace_root().join(format!("reports/runs/matrix-{}", args.preset)));
+        .unwrap_or_else(|| cases::default_out(&preset));
     fs::create_dir_all(&out)
         .with_context(|| format!("cannot create output directory {}", out.display()))?;
     let mine: Vec<&Case> = all
         .iter()
-        .filter(|c| args.shard.is_none_or(|s| s.contains(&c.id())))
+        .filter(|c| shard.is_none_or(|s| s.contains(&c.id())))
         .collect();
     let total = mine.len();
     let threads = args.threads.unwrap_or(if args.jobs == 1 { 0 } else { 1 });
-    let progress = args.jobs == 1;
+    // one bar for the whole matrix on a terminal (the runs draw none), plain lines elsewhere
+    let terminal = std::io::stderr().is_terminal();
+    let bar = matrix_bar(terminal, total);
     eprintln!(
         "matrix: {total} case(s){} in {}",
-        match args.shard {
+        match shard {
             Some(s) => format!(" (shard {}/{} of {})", s.index, s.count, all.len()),
             None => String::new(),
         },
@@ -574,7 +508,23 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
     let done = AtomicUsize::new(0);
     let report = |id: &str, text: &str| {
         let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-        eprintln!("[{k}/{total}] {id}: {text}");
+        let line = format!("[{k}/{total}] {id}: {text}");
+        if terminal {
+            bar.println(line);
+        } else {
+            eprintln!("{line}");
+        }
+        bar.inc(1);
+    };
+    let in_flight: Mutex<Vec<String>> = Mutex::new(Vec::new());
+    let flying = |id: &str, on: bool| {
+        let mut v = in_flight.lock().unwrap();
+        if on {
+            v.push(id.to_string());
+        } else {
+            v.retain(|x| x != id);
+        }
+        bar.set_message(v.join(", "));
     };
     let mut todo = Vec::new();
     let mut skipped = 0usize;
@@ -587,6 +537,7 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
             todo.push(case);
         }
     }
+    bar.reset_eta();
     let next = AtomicUsize::new(0);
     // this invocation's errors (also where they could not be written to disk) and cases
     // another process holds
@@ -612,7 +563,10 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
                     continue;
                 }
             };
-            match run_case(case, &dir, threads, progress, args.interrupt_at_step) {
+            flying(&id, true);
+            let result = run_case(case, &dir, threads, args.interrupt_at_step);
+            flying(&id, false);
+            match result {
                 Ok(text) => report(&id, &text),
                 Err(msg) => {
                     let kept = if record_error(&dir, &msg) {
@@ -637,11 +591,12 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
             }
         });
     }
+    bar.finish_and_clear();
     let errors = errors.into_inner().unwrap();
 
     // Results over every case recorded in the directory (all shards, earlier selections),
     // with this invocation's errors in place of what is on disk for those cases.
-    let mut rows = rows_on_disk(&out, &all)?;
+    let mut rows = rows_on_disk(&[out.as_path()], &all)?;
     for (case, msg) in &errors {
         let row = Row {
             case: case.clone(),
@@ -653,8 +608,6 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
             None => rows.push(row),
         }
     }
-    write_atomic(&out.join("results.csv"), &results_csv(&rows)?)?;
-    write_json(&out.join("results.json"), &results_json(&rows)?)?;
 
     // This invocation's cases.
     let mine_rows: Vec<&Row> = rows
@@ -677,11 +630,7 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
         skipped,
         busy.load(Ordering::Relaxed),
     );
-    println!(
-        "wrote {} and {}",
-        out.join("results.csv").display(),
-        out.join("results.json").display()
-    );
+    write_results(&out, &rows)?;
     if let Some(sig) = interrupt::requested() {
         eprintln!(
             "matrix interrupted: cases in flight were checkpointed; the same command continues"
@@ -875,6 +824,9 @@ fn print_table(rows: &[&Row]) {
 mod tests {
     use super::*;
     use crate::record::FailureRecord;
+    use crate::record::code_version;
+    use crate::solver::Method;
+    use sph::{GradientKind, LimiterKind, SchemeKind};
     use std::collections::BTreeMap;
 
     fn case(
@@ -930,6 +882,10 @@ mod tests {
         }
     }
 
+    fn select(a: &MatrixArgs) -> Result<Vec<Case>> {
+        a.select.select().map(|(_, c)| c)
+    }
+
     fn args(extra: &[&str]) -> MatrixArgs {
         use clap::Parser;
         #[derive(Parser)]
@@ -943,27 +899,12 @@ mod tests {
     }
 
     #[test]
-    fn combination_counts() {
-        let c = combinations();
-        assert_eq!(c.len(), 18);
-        let unique: BTreeSet<String> = c.iter().map(|x| format!("{x:?}")).collect();
-        assert_eq!(unique.len(), 18);
-        // A limiter exactly for gsph, never first order in the default set.
-        for &(s, _, l) in &c {
-            assert_eq!(l.is_some(), s == SchemeKind::Gsph);
-            assert_ne!(l, Some(LimiterKind::None));
-        }
-        let gsph = c.iter().filter(|x| x.0 == SchemeKind::Gsph).count();
-        assert_eq!(gsph, 12);
-        let fo = first_order_combinations();
-        assert_eq!(fo.len(), 3);
-        assert!(fo.iter().all(|x| x.2 == Some(LimiterKind::None)));
-
-        // 18 particle combinations and the mesh, per problem
+    fn presets_expand_to_their_cases() {
+        // the quick preset: sod with the study's 18 combinations and the mesh
         let sod = select(&args(&["--problems", "sod"])).unwrap();
         assert_eq!(sod.len(), 19);
+        assert_eq!(sod[0].id(), "sod-ssph-std-n400");
         assert_eq!(sod.last().unwrap().id(), "sod-fvm-n400");
-        assert_eq!(select(&args(&[])).unwrap().len(), 38);
         let mesh = select(&args(&["--problems", "sod", "--schemes", "fvm,ssph"])).unwrap();
         assert_eq!(mesh.len(), 4);
         assert_eq!(
@@ -985,10 +926,188 @@ mod tests {
         .unwrap();
         let ids: Vec<String> = only.iter().map(Case::id).collect();
         assert_eq!(ids, ["sod-gsph-std-minmod-n400", "sod-gsph-std-none-n400"]);
+        // the blob runs only what its figure shows
+        let blob = select(&args(&["--preset", "standard", "--problems", "blob"])).unwrap();
+        let ids: Vec<String> = blob.iter().map(Case::id).collect();
+        assert_eq!(
+            ids,
+            [
+                "blob-ssph-std-n4",
+                "blob-disph-std-n4",
+                "blob-gsph-std-van-leer-n4",
+                "blob-gsph-j-ia-van-leer-n4",
+                "blob-gsph-i-ia-van-leer-n4",
+                "blob-fvm-n10"
+            ]
+        );
+        // several resolutions, each with its combinations; --n replaces them
         let paper = select(&args(&["--preset", "paper", "--problems", "123"])).unwrap();
-        assert!(paper.iter().all(|c| c.n == 3200 && c.problem == "123"));
+        assert_eq!(paper.len(), 4 * (21 + 1));
+        assert!(paper.iter().any(|c| c.n == 3200 && c.scheme == Method::Fvm));
+        let one = select(&args(&[
+            "--preset",
+            "paper",
+            "--problems",
+            "123",
+            "--n",
+            "50",
+        ]))
+        .unwrap();
+        assert_eq!(one.len(), 22);
+        assert!(one.iter().all(|c| c.n == 50));
         assert!(select(&args(&["--schemes", "sphh"])).is_err());
-        assert!(select(&args(&["--problems", "nope"])).is_err());
+        let e = select(&args(&["--problems", "nope"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown problem 'nope'"), "{e}");
+        let e = select(&args(&["--preset", "nope"])).unwrap_err();
+        assert!(
+            format!("{e:#}").contains("cannot read preset 'nope'"),
+            "{e:#}"
+        );
+    }
+
+    #[test]
+    fn shipped_presets_are_valid_and_agree_with_the_run_defaults() {
+        for name in cases::NAMED {
+            let p = Preset::load(name).unwrap();
+            assert_eq!(p.name, name);
+            let cases = cases::select(&p, &Filter::default()).unwrap();
+            let ids: BTreeSet<String> = cases.iter().map(Case::id).collect();
+            assert_eq!(ids.len(), cases.len(), "{name}: a case twice");
+            // every problem is in every preset
+            for problem in problems::registry() {
+                if problem.name().starts_with("toro") {
+                    continue;
+                }
+                let e = p.entries.iter().find(|e| e.problem == problem.name());
+                let e = e.unwrap_or_else(|| panic!("{name} lacks {}", problem.name()));
+                // the standard preset holds the sizes a single run defaults to
+                if name == "standard" {
+                    assert!(e.n.contains(&problem.default_n()), "{}", problem.name());
+                    assert!(
+                        e.mesh.contains(&problem.default_mesh_n()),
+                        "{}",
+                        problem.name()
+                    );
+                }
+            }
+        }
+        // the study's sizes in the paper preset: Gresho 128^2, KH 512 (196,608 particles),
+        // Sedov 64^3, blob n = 8, the mesh KH 4096^2 and blob 200 x 200 x 600
+        let paper = Preset::load("paper").unwrap();
+        let entry = |p: &str| paper.entries.iter().find(|e| e.problem == p).unwrap();
+        assert!(entry("gresho").n.contains(&128));
+        assert!(entry("kh").n.contains(&512) && entry("kh").mesh.contains(&4096));
+        assert!(entry("sedov").n.contains(&64));
+        assert!(entry("blob").n.contains(&8) && entry("blob").mesh.contains(&20));
+    }
+
+    #[test]
+    fn preset_files_with_mistakes_are_refused_with_the_reason() {
+        let bad = [
+            ("description = 'x'", "no [[problem]]"),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sodd'\nn = [4]",
+                "unknown problem",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nn = [-4]",
+                "not a positive",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nn = [0]",
+                "not a positive",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nn = [4]\ncombinations = ['gsph-std']",
+                "unknown combination 'gsph-std'",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'",
+                "run nothing",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nmesh = [4]\ncombinations = ['ssph-std']",
+                "no particle resolution",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nn = [4]\n[[problem]]\nname = 'sod'\nn = [8]",
+                "twice",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nnn = [4]",
+                "unknown field",
+            ),
+            ("description = 'x'\n[[problem]\n", "TOML"),
+        ];
+        for (text, want) in bad {
+            let e = format!("{:#}", Preset::parse("t", text).unwrap_err());
+            assert!(
+                e.contains(want) || (want == "TOML" && !e.is_empty()),
+                "{text}: {e}"
+            );
+        }
+        let ok = Preset::parse(
+            "mine",
+            "description = 'x'\n[[problem]]\nname = 'gresho'\nn = [16, 24]\n\
+             combinations = ['ssph-i-ia', 'first-order']\n",
+        )
+        .unwrap();
+        let ids: Vec<String> = cases::select(&ok, &Filter::default())
+            .unwrap()
+            .iter()
+            .map(Case::id)
+            .collect();
+        assert_eq!(ids.len(), 8);
+        assert_eq!(ids[0], "gresho-ssph-i-ia-n16");
+        assert_eq!(ids[7], "gresho-gsph-i-ia-none-n24");
+        assert_eq!(cases::default_out(&ok).file_name().unwrap(), "matrix-mine");
+    }
+
+    #[test]
+    fn slurm_array_tasks_map_to_shards() {
+        let env = |vars: &'static [(&'static str, &'static str)]| {
+            move |k: &str| vars.iter().find(|v| v.0 == k).map(|v| v.1.to_string())
+        };
+        let arg = Some(Shard { index: 2, count: 3 });
+        assert_eq!(
+            shard_from(arg, env(&[("SLURM_ARRAY_TASK_ID", "0")])).unwrap(),
+            arg
+        );
+        assert_eq!(shard_from(None, env(&[])).unwrap(), None);
+        let v = &[
+            ("SLURM_ARRAY_TASK_ID", "0"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ];
+        assert_eq!(
+            shard_from(None, env(v)).unwrap(),
+            Some(Shard { index: 1, count: 4 })
+        );
+        let v = &[
+            ("SLURM_ARRAY_TASK_ID", "7"),
+            ("SLURM_ARRAY_TASK_MIN", "5"),
+            ("SLURM_ARRAY_TASK_COUNT", "3"),
+        ];
+        assert_eq!(
+            shard_from(None, env(v)).unwrap(),
+            Some(Shard { index: 3, count: 3 })
+        );
+        for v in [
+            &[("SLURM_ARRAY_TASK_ID", "1")][..],
+            &[
+                ("SLURM_ARRAY_TASK_ID", "x"),
+                ("SLURM_ARRAY_TASK_COUNT", "2"),
+            ],
+            &[
+                ("SLURM_ARRAY_TASK_ID", "4"),
+                ("SLURM_ARRAY_TASK_COUNT", "2"),
+            ],
+        ] {
+            let vars: &'static [(&'static str, &'static str)] =
+                Box::leak(v.to_vec().into_boxed_slice());
+            assert!(shard_from(None, env(vars)).is_err(), "{v:?}");
+        }
     }
 
     #[test]
@@ -1043,7 +1162,7 @@ mod tests {
                 assert_eq!(owners, 1, "{id} is in {owners} of {count} shards");
             }
             if count <= 4 {
-                // With 84 ids, no shard of at most four should be empty.
+                // with a hundred-odd ids, no shard of at most four should be empty
                 for s in &shards {
                     assert!(ids.iter().any(|id| s.contains(id)), "{s:?} is empty");
                 }
@@ -1181,7 +1300,7 @@ mod tests {
             write_json(&dir.join(RUN_JSON), &r).unwrap();
             assert!(finished(&dir, &c).is_none(), "{:?}", r.spec);
             // still listed in the results, marked as not current
-            let rows = rows_on_disk(&root, std::slice::from_ref(&c)).unwrap();
+            let rows = rows_on_disk(&[root.as_path()], std::slice::from_ref(&c)).unwrap();
             assert_eq!(rows.len(), 1);
             assert!(!rows[0].current);
         }
@@ -1189,7 +1308,7 @@ mod tests {
         write_atomic(&dir.join(RUN_JSON), b"{ not json").unwrap();
         assert!(finished(&dir, &c).is_none());
         write_atomic(&dir.join(ERROR_TXT), b"boom\n").unwrap();
-        let rows = rows_on_disk(&root, std::slice::from_ref(&c)).unwrap();
+        let rows = rows_on_disk(&[root.as_path()], std::slice::from_ref(&c)).unwrap();
         assert_eq!(rows[0].outcome, Outcome::Error("boom".into()));
         let _ = fs::remove_dir_all(&root);
     }
@@ -1211,29 +1330,5 @@ mod tests {
         .unwrap();
         assert!(CaseLock::take(&root, "x").unwrap().is_ok());
         let _ = fs::remove_dir_all(&root);
-    }
-
-    #[test]
-    fn preset_table() {
-        let sph = Method::Sph(SchemeKind::Ssph);
-        let n = |p: &str, preset, s| preset_n(&problems::lookup(p).unwrap(), preset, s);
-        assert_eq!(n("sod", Preset::Quick, sph), 400);
-        assert_eq!(n("123", Preset::Paper, sph), 3200);
-        assert_eq!(n("gresho", Preset::Standard, sph), 64);
-        assert_eq!(n("kh", Preset::Paper, sph), 512);
-        // the study's meshes: KH 4096^2, blob 200 x 200 x 600 (20 cells per cloud radius)
-        assert_eq!(n("kh", Preset::Paper, Method::Fvm), 4096);
-        assert_eq!(n("blob", Preset::Paper, Method::Fvm), 20);
-        assert_eq!(n("sod", Preset::Standard, Method::Fvm), 800);
-        // presets grow with the preset's ambition for every problem
-        for p in problems::registry() {
-            for r in [p.resolutions(), p.mesh_resolutions()] {
-                assert!(
-                    r.quick <= r.standard && r.standard <= r.paper,
-                    "{}",
-                    p.name()
-                );
-            }
-        }
     }
 }

@@ -125,7 +125,7 @@ fn known_metrics(problem: &str) -> Result<BTreeSet<String>> {
     let p = problems::lookup(problem)?;
     problems::with_problem!(&p, p => {
         let p = p.as_ref();
-        let scene = p.scene(p.resolutions().quick)?;
+        let scene = p.scene(p.small_n())?;
         let s0 = problems::exact_snapshot(p, &scene.particles.x, &scene.particles.m);
         let mut names: BTreeSet<String> = p.measure(&s0, &s0).into_keys().collect();
         let mut series = problems::Series::new();

@@ -918,3 +918,63 @@ fn npz_and_csv_snapshots_measure_back_to_the_recorded_metrics() {
     fs::write(d.join("npz").join(&list[0]), b"PK\x03\x04 not really").unwrap();
     assert_refused(&run(&["measure", "npz"], &d), &list[0]);
 }
+
+#[test]
+fn two_shards_and_collect_give_the_unsharded_results_table() {
+    let d = scratch("shards");
+    let sel = [
+        "--problems",
+        "sod,123",
+        "--schemes",
+        "ssph,gsph",
+        "--gradients",
+        "std,i-ia",
+        "--limiters",
+        "van-leer",
+        "--n",
+        "100",
+    ];
+    for (shard, out) in [("1/2", "A"), ("2/2", "B")] {
+        let mut args = vec!["matrix", "--shard", shard, "--out", out];
+        args.extend(sel);
+        let o = run(&args, &d);
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+    }
+    let (a, b) = (results_ids(&d.join("A")), results_ids(&d.join("B")));
+    assert!(!a.is_empty() && !b.is_empty(), "{a:?} {b:?}");
+    assert!(a.iter().all(|id| !b.contains(id)), "{a:?} {b:?}");
+    let mut args = vec!["collect", "A", "B", "--out", "C"];
+    args.extend(sel);
+    let o = run(&args, &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("8 record(s) from 2 directories; 0 of"),
+        "{}",
+        stdout(&o)
+    );
+    // the same records in one directory: the matrix skips every case and tabulates them
+    fs::create_dir_all(d.join("ALL")).unwrap();
+    for id in a.iter().chain(&b) {
+        let from = if a.contains(id) { "A" } else { "B" };
+        fs::rename(d.join(from).join(id), d.join("ALL").join(id)).unwrap();
+    }
+    let mut args = vec!["matrix", "--out", "ALL"];
+    args.extend(sel);
+    let o = run(&args, &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(stderr(&o).contains("8/8]") && stderr(&o).contains("skipped (done)"));
+    for f in ["results.csv", "results.json"] {
+        assert_eq!(
+            fs::read(d.join("C").join(f)).unwrap(),
+            fs::read(d.join("ALL").join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let o = run(&["collect", "nowhere", "--out", "C"], &d);
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("nowhere is not a directory"),
+        "{}",
+        stderr(&o)
+    );
+}

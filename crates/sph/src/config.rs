@@ -157,6 +157,102 @@ parse_by_name!(GradientKind, "gradient");
 parse_by_name!(LimiterKind, "limiter");
 parse_by_name!(KernelKind, "kernel");
 
+/// One scheme x gradient (x limiter for GSPH) choice of the study: the single list that the
+/// matrix, its presets and the tests enumerate. Its name is `<scheme>-<gradient>[-<limiter>]`,
+/// e.g. `ssph-i-ia` or `gsph-std-van-leer`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Combination {
+    pub scheme: SchemeKind,
+    pub gradient: GradientKind,
+    /// Some exactly for GSPH (`None` is first order).
+    pub limiter: Option<LimiterKind>,
+}
+
+impl Combination {
+    /// The second-order GSPH limiters, in order of decreasing dissipation.
+    pub const LIMITERS: [LimiterKind; 4] = [
+        LimiterKind::Minmod,
+        LimiterKind::VanAlbada,
+        LimiterKind::VanLeer,
+        LimiterKind::Superbee,
+    ];
+
+    /// The study's matrix: SSPH and DISPH with each gradient, GSPH with each gradient and each
+    /// second-order limiter (18).
+    pub fn matrix() -> Vec<Self> {
+        let mut out = Vec::new();
+        for &scheme in SchemeKind::ALL {
+            for &gradient in GradientKind::ALL {
+                if scheme == SchemeKind::Gsph {
+                    out.extend(Self::LIMITERS.map(|l| Self::new(scheme, gradient, Some(l))));
+                } else {
+                    out.push(Self::new(scheme, gradient, None));
+                }
+            }
+        }
+        out
+    }
+
+    /// First-order GSPH with each gradient (3).
+    pub fn first_order() -> Vec<Self> {
+        GradientKind::ALL
+            .iter()
+            .map(|&g| Self::new(SchemeKind::Gsph, g, Some(LimiterKind::None)))
+            .collect()
+    }
+
+    /// [`Self::matrix`] then [`Self::first_order`] (21).
+    pub fn all() -> Vec<Self> {
+        let mut v = Self::matrix();
+        v.extend(Self::first_order());
+        v
+    }
+
+    pub fn new(scheme: SchemeKind, gradient: GradientKind, limiter: Option<LimiterKind>) -> Self {
+        Self {
+            scheme,
+            gradient,
+            limiter,
+        }
+    }
+
+    /// The default solver configuration with this choice.
+    pub fn config(&self) -> SolverConfig {
+        SolverConfig {
+            scheme: self.scheme,
+            gradient: self.gradient,
+            limiter: self.limiter,
+            ..Default::default()
+        }
+    }
+}
+
+impl fmt::Display for Combination {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}-{}", self.scheme, self.gradient)?;
+        match self.limiter {
+            Some(l) => write!(f, "-{l}"),
+            None => Ok(()),
+        }
+    }
+}
+
+impl std::str::FromStr for Combination {
+    type Err = ConfigError;
+    /// A name of [`Self::all`] (the GSPH limiter may not be omitted).
+    fn from_str(s: &str) -> Result<Self, ConfigError> {
+        Self::all()
+            .into_iter()
+            .find(|c| c.to_string() == s)
+            .ok_or_else(|| {
+                ConfigError::Combination(format!(
+                    "unknown combination '{s}': write <scheme>-<gradient>[-<limiter>] with the \
+                     limiter for gsph only, e.g. ssph-i-ia or gsph-std-van-leer"
+                ))
+            })
+    }
+}
+
 /// Everything the solver needs besides the initial state.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -318,6 +414,40 @@ pub enum ConfigError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn combinations_are_the_studys_and_round_trip_by_name() {
+        let m = Combination::matrix();
+        assert_eq!(m.len(), 18);
+        assert_eq!(
+            m.iter().filter(|c| c.scheme == SchemeKind::Gsph).count(),
+            12
+        );
+        for c in &m {
+            assert_eq!(c.limiter.is_some(), c.scheme == SchemeKind::Gsph);
+            assert_ne!(c.limiter, Some(LimiterKind::None));
+        }
+        let all = Combination::all();
+        assert_eq!(all.len(), 21);
+        let names: std::collections::BTreeSet<String> = all.iter().map(|c| c.to_string()).collect();
+        assert_eq!(names.len(), 21);
+        for c in &all {
+            assert_eq!(c.to_string().parse::<Combination>().unwrap(), *c);
+        }
+        assert_eq!(m[0].to_string(), "ssph-std");
+        assert_eq!(
+            "gsph-i-ia-van-leer".parse::<Combination>().unwrap(),
+            Combination::new(
+                SchemeKind::Gsph,
+                GradientKind::IIa,
+                Some(LimiterKind::VanLeer)
+            )
+        );
+        for bad in ["gsph-std", "ssph-std-minmod", "ssph", "ssph-x", ""] {
+            let e = bad.parse::<Combination>().unwrap_err().to_string();
+            assert!(e.contains(&format!("'{bad}'")), "{e}");
+        }
+    }
 
     #[test]
     fn parse_and_validate() {

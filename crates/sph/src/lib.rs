@@ -22,7 +22,9 @@ pub mod smoothing;
 // Solver-neutral types live in `hydro` (shared with the mesh solver) and keep their `sph` paths.
 pub use hydro::{Element, Failure, FailureReason, Status, Stepper, diagnostics, domain, riemann};
 
-pub use config::{ConfigError, GradientKind, KernelKind, LimiterKind, SchemeKind, SolverConfig};
+pub use config::{
+    Combination, ConfigError, GradientKind, KernelKind, LimiterKind, SchemeKind, SolverConfig,
+};
 pub use diagnostics::Totals;
 pub use domain::{Domain, Vector};
 pub use integrate::{Counters, SimState, Simulation};

@@ -2,7 +2,7 @@
 
 use sph::rng::Lcg;
 use sph::{
-    Domain, GradientKind, KernelKind, LimiterKind, Particles, SchemeKind, Simulation, SolverConfig,
+    Combination, Domain, GradientKind, KernelKind, Particles, SchemeKind, Simulation, SolverConfig,
     Vector,
 };
 
@@ -43,30 +43,17 @@ fn two_density_set<const D: usize>(n: usize, seed: u64) -> (Particles<D>, Domain
     (p, domain)
 }
 
-/// Every kernel x scheme x gradient (x limiter for GSPH, with first order).
+/// Every kernel x combination (the matrix's 18 and first-order GSPH).
 fn all_configs() -> Vec<SolverConfig> {
-    let mut out = Vec::new();
-    for &kernel in KernelKind::ALL {
-        for &scheme in SchemeKind::ALL {
-            for &gradient in GradientKind::ALL {
-                let limiters: Vec<Option<LimiterKind>> = if scheme == SchemeKind::Gsph {
-                    LimiterKind::ALL.iter().map(|&l| Some(l)).collect()
-                } else {
-                    vec![None]
-                };
-                for limiter in limiters {
-                    out.push(SolverConfig {
-                        kernel,
-                        scheme,
-                        gradient,
-                        limiter,
-                        ..Default::default()
-                    });
-                }
-            }
-        }
-    }
-    out
+    KernelKind::ALL
+        .iter()
+        .flat_map(|&kernel| {
+            Combination::all().into_iter().map(move |c| SolverConfig {
+                kernel,
+                ..c.config()
+            })
+        })
+        .collect()
 }
 
 fn describe<const D: usize>(cfg: &SolverConfig) -> String {

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use problems::Problem;
-use sph::{Failure, GradientKind, LimiterKind, SchemeKind, Simulation, Snapshot, SolverConfig};
+use sph::{Combination, Failure, LimiterKind, Simulation, Snapshot, SolverConfig};
 
 /// `x` rounded to `digits` significant digits, as a string (stable across platforms).
 pub fn sig(x: f64, digits: usize) -> String {
@@ -54,29 +54,12 @@ pub fn norms<const D: usize, P: Problem<D>>(
 /// The snapshot-tested configurations: ssph and disph with each gradient, gsph with each
 /// gradient and limiters none, minmod, van Leer.
 pub fn configs() -> Vec<(String, SolverConfig)> {
-    let mut v = Vec::new();
-    for &gradient in GradientKind::ALL {
-        for scheme in [SchemeKind::Ssph, SchemeKind::Disph] {
-            v.push((
-                format!("{scheme}-{gradient}"),
-                SolverConfig {
-                    scheme,
-                    gradient,
-                    ..Default::default()
-                },
-            ));
-        }
-        for limiter in [LimiterKind::None, LimiterKind::Minmod, LimiterKind::VanLeer] {
-            v.push((
-                format!("gsph-{gradient}-{limiter}"),
-                SolverConfig {
-                    scheme: SchemeKind::Gsph,
-                    gradient,
-                    limiter: Some(limiter),
-                    ..Default::default()
-                },
-            ));
-        }
-    }
-    v
+    // GSPH with the most and least dissipative second-order limiters worth pinning and first
+    // order; the other two limiters are covered by the conservation tests
+    let pinned = [LimiterKind::None, LimiterKind::Minmod, LimiterKind::VanLeer];
+    Combination::all()
+        .into_iter()
+        .filter(|c| c.limiter.is_none_or(|l| pinned.contains(&l)))
+        .map(|c| (c.to_string(), c.config()))
+        .collect()
 }

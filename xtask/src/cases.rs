@@ -1,0 +1,380 @@
+//! The cases of a matrix: a preset (a TOML file, `reference/presets/<name>.toml`) names per
+//! problem the combinations and resolutions its figures need; the command line narrows it.
+//!
+//! A preset file:
+//!
+//! ```toml
+//! description = "what it is for"
+//! [[problem]]
+//! name = "sod"
+//! n = [400, 800]                       # particle resolutions (`run --n`)
+//! combinations = ["matrix", "first-order", "gsph-i-ia-van-leer"]   # default ["matrix"]
+//! mesh = [400]                         # mesh resolutions; absent or [] for no mesh case
+//! ```
+//!
+//! `matrix` is the study's 18 combinations and `first-order` the three first-order GSPH ones
+//! ([`sph::Combination`]); any other entry is one combination's name.
+
+use anyhow::{Context, Result, bail};
+use serde::Deserialize;
+use std::fmt;
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use sph::{Combination, GradientKind, LimiterKind};
+
+use crate::record::{RunRecord, RunSpec, code_version, workspace_root};
+use crate::run::{self, RunOptions};
+use crate::solver::Method;
+
+/// The presets shipped in `reference/presets/`.
+pub const NAMED: [&str; 3] = ["quick", "standard", "paper"];
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PresetFile {
+    description: String,
+    #[serde(rename = "problem", default)]
+    problems: Vec<EntryFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EntryFile {
+    name: String,
+    #[serde(default)]
+    n: Vec<i64>,
+    #[serde(default = "matrix_group")]
+    combinations: Vec<String>,
+    #[serde(default)]
+    mesh: Vec<i64>,
+}
+
+fn matrix_group() -> Vec<String> {
+    vec!["matrix".into()]
+}
+
+/// One problem of a preset.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Entry {
+    pub problem: String,
+    pub n: Vec<usize>,
+    pub combinations: Vec<Combination>,
+    pub mesh: Vec<usize>,
+}
+
+/// A parsed preset.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Preset {
+    /// The preset's name (a file's stem for a file given by path).
+    pub name: String,
+    pub description: String,
+    pub entries: Vec<Entry>,
+}
+
+impl fmt::Display for Preset {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.name)
+    }
+}
+
+impl Preset {
+    /// The file a preset name or path refers to.
+    pub fn path(spec: &str) -> PathBuf {
+        if NAMED.contains(&spec) {
+            workspace_root().join(format!("reference/presets/{spec}.toml"))
+        } else {
+            PathBuf::from(spec)
+        }
+    }
+
+    /// A shipped preset by name, or a preset file by path.
+    pub fn load(spec: &str) -> Result<Self> {
+        let path = Self::path(spec);
+        let text = std::fs::read_to_string(&path).with_context(|| {
+            format!(
+                "cannot read preset '{spec}' ({}): name one of {} or give a TOML file",
+                path.display(),
+                NAMED.join(", ")
+            )
+        })?;
+        let name = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or(spec)
+            .to_string();
+        Self::parse(&name, &text).with_context(|| format!("invalid preset {}", path.display()))
+    }
+
+    pub fn parse(name: &str, text: &str) -> Result<Self> {
+        let file: PresetFile = toml::from_str(text)?;
+        if file.problems.is_empty() {
+            bail!("no [[problem]] entries");
+        }
+        let mut entries: Vec<Entry> = Vec::new();
+        for e in file.problems {
+            problems::lookup(&e.name)?;
+            if entries.iter().any(|x| x.problem == e.name) {
+                bail!("problem '{}' is listed twice", e.name);
+            }
+            let sizes = |v: &[i64], what: &str| -> Result<Vec<usize>> {
+                v.iter()
+                    .map(|&n| match usize::try_from(n) {
+                        Ok(n) if n > 0 => Ok(n),
+                        _ => bail!("{}: {what} = {n} is not a positive integer", e.name),
+                    })
+                    .collect()
+            };
+            let (n, mesh) = (sizes(&e.n, "n")?, sizes(&e.mesh, "mesh")?);
+            let mut combinations = Vec::new();
+            for c in &e.combinations {
+                let add = match c.as_str() {
+                    "matrix" => Combination::matrix(),
+                    "first-order" => Combination::first_order(),
+                    name => vec![name.parse::<Combination>().map_err(|err| {
+                        anyhow::anyhow!("{}: {err} (or the groups matrix, first-order)", e.name)
+                    })?],
+                };
+                for c in add {
+                    if !combinations.contains(&c) {
+                        combinations.push(c);
+                    }
+                }
+            }
+            if n.is_empty() && !combinations.is_empty() && e.combinations != matrix_group() {
+                bail!(
+                    "{}: combinations are listed but no particle resolution n",
+                    e.name
+                );
+            }
+            if n.is_empty() && mesh.is_empty() {
+                bail!(
+                    "{}: neither n nor mesh resolutions: it would run nothing",
+                    e.name
+                );
+            }
+            entries.push(Entry {
+                problem: e.name,
+                n,
+                combinations,
+                mesh,
+            });
+        }
+        Ok(Self {
+            name: name.to_string(),
+            description: file.description,
+            entries,
+        })
+    }
+}
+
+/// One run of the matrix.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Case {
+    pub problem: String,
+    pub scheme: Method,
+    /// None for the mesh.
+    pub gradient: Option<GradientKind>,
+    /// gsph only.
+    pub limiter: Option<LimiterKind>,
+    pub n: usize,
+}
+
+impl Case {
+    pub fn particles(problem: &str, c: Combination, n: usize) -> Self {
+        Self {
+            problem: problem.to_string(),
+            scheme: Method::Sph(c.scheme),
+            gradient: Some(c.gradient),
+            limiter: c.limiter,
+            n,
+        }
+    }
+
+    pub fn mesh(problem: &str, n: usize) -> Self {
+        Self {
+            problem: problem.to_string(),
+            scheme: Method::Fvm,
+            gradient: None,
+            limiter: None,
+            n,
+        }
+    }
+
+    /// `<problem>-<scheme>[-<gradient>][-<limiter>]-n<N>`.
+    pub fn id(&self) -> String {
+        let mut id = format!("{}-{}", self.problem, self.scheme);
+        if let Some(g) = self.gradient {
+            id.push('-');
+            id.push_str(g.name());
+        }
+        if let Some(l) = self.limiter {
+            id.push('-');
+            id.push_str(l.name());
+        }
+        id + &format!("-n{}", self.n)
+    }
+
+    /// The case a record describes (None for a spec this code cannot parse).
+    pub fn from_spec(spec: &RunSpec) -> Option<Self> {
+        Some(Self {
+            problem: spec.problem.clone(),
+            scheme: spec.scheme.parse().ok()?,
+            gradient: match spec.gradient.as_str() {
+                run::NOT_APPLICABLE => None,
+                g => Some(g.parse().ok()?),
+            },
+            limiter: spec.limiter.as_deref().map(str::parse).transpose().ok()?,
+            n: spec.n,
+        })
+    }
+
+    /// Whether a stored record is this case's finished run: the same full spec (every option
+    /// that changes the result) under the same code version.
+    pub fn is_current(&self, rec: &RunRecord) -> bool {
+        rec.status != "interrupted"
+            && rec.git_commit == code_version()
+            && self.options(0, false).spec().is_ok_and(|s| s == rec.spec)
+    }
+
+    pub fn options(&self, threads: usize, progress: bool) -> RunOptions {
+        RunOptions {
+            threads,
+            progress,
+            ..RunOptions::new(
+                &self.problem,
+                self.scheme,
+                self.gradient.unwrap_or(GradientKind::Std),
+                self.limiter,
+                self.n,
+            )
+        }
+    }
+}
+
+/// How the command line narrows a preset.
+#[derive(Clone, Debug, Default)]
+pub struct Filter {
+    /// Only these problems, in this order (all of the preset's when None).
+    pub problems: Option<Vec<String>>,
+    pub schemes: Option<Vec<String>>,
+    pub gradients: Option<Vec<String>>,
+    pub limiters: Option<Vec<String>>,
+    /// Add first-order GSPH to each problem's combinations.
+    pub first_order: bool,
+    /// One resolution for every problem and solver instead of the preset's.
+    pub n: Option<usize>,
+}
+
+fn parse_list<T: FromStr>(list: &Option<Vec<String>>) -> Result<Option<Vec<T>>>
+where
+    T::Err: Into<anyhow::Error>,
+{
+    list.as_ref()
+        .map(|v| {
+            v.iter()
+                .map(|s| s.trim())
+                .filter(|s| !s.is_empty())
+                .map(|s| s.parse::<T>().map_err(Into::into))
+                .collect()
+        })
+        .transpose()
+}
+
+/// The cases of `preset` that `filter` keeps, in the preset's order (per problem: each
+/// particle resolution's combinations, then the mesh).
+pub fn select(preset: &Preset, filter: &Filter) -> Result<Vec<Case>> {
+    let schemes: Option<Vec<Method>> = parse_list(&filter.schemes)?;
+    let gradients: Option<Vec<GradientKind>> = parse_list(&filter.gradients)?;
+    let limiters: Option<Vec<LimiterKind>> = parse_list(&filter.limiters)?;
+    if filter.n == Some(0) {
+        bail!("--n must be a positive integer");
+    }
+    let first_order = filter.first_order
+        || limiters
+            .as_ref()
+            .is_some_and(|l| l.contains(&LimiterKind::None));
+    let keep = |c: &Combination| {
+        schemes
+            .as_ref()
+            .is_none_or(|v| v.contains(&Method::Sph(c.scheme)))
+            && gradients.as_ref().is_none_or(|v| v.contains(&c.gradient))
+            && match (c.limiter, &limiters) {
+                (Some(l), Some(v)) => v.contains(&l),
+                _ => true,
+            }
+    };
+    // the mesh, unless the selection names particle-only choices
+    let mesh = schemes.as_ref().is_none_or(|v| v.contains(&Method::Fvm))
+        && gradients.is_none()
+        && limiters.is_none()
+        && !filter.first_order;
+    let entries: Vec<&Entry> = match &filter.problems {
+        None => preset.entries.iter().collect(),
+        Some(names) => {
+            let mut out: Vec<&Entry> = Vec::new();
+            for name in names.iter().map(|p| p.trim()).filter(|p| !p.is_empty()) {
+                problems::lookup(name)?;
+                let e = preset
+                    .entries
+                    .iter()
+                    .find(|e| e.problem == name)
+                    .with_context(|| {
+                        format!(
+                            "problem '{name}' is not in preset {preset} (it has: {}); add it \
+                             to {} or give --preset a file of your own",
+                            preset
+                                .entries
+                                .iter()
+                                .map(|e| e.problem.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", "),
+                            Preset::path(&preset.name).display()
+                        )
+                    })?;
+                if !out.iter().any(|x| x.problem == e.problem) {
+                    out.push(e);
+                }
+            }
+            out
+        }
+    };
+    let mut cases = Vec::new();
+    for e in entries {
+        let mut combos = e.combinations.clone();
+        if first_order {
+            for c in Combination::first_order() {
+                if !combos.contains(&c) {
+                    combos.push(c);
+                }
+            }
+        }
+        combos.retain(keep);
+        let sizes = |v: &[usize]| match filter.n {
+            Some(n) if !v.is_empty() => vec![n],
+            _ => v.to_vec(),
+        };
+        for n in sizes(&e.n) {
+            cases.extend(combos.iter().map(|&c| Case::particles(&e.problem, c, n)));
+        }
+        if mesh {
+            cases.extend(
+                sizes(&e.mesh)
+                    .into_iter()
+                    .map(|n| Case::mesh(&e.problem, n)),
+            );
+        }
+    }
+    if cases.is_empty() {
+        bail!(
+            "no cases selected from preset {preset} (check --problems, --schemes, --gradients \
+             and --limiters)"
+        );
+    }
+    Ok(cases)
+}
+
+/// Where a matrix writes by default.
+pub fn default_out(preset: &Preset) -> PathBuf {
+    workspace_root().join(format!("reports/runs/matrix-{preset}"))
+}
