@@ -94,6 +94,10 @@ impl Problem<2> for Gresho {
         32
     }
 
+    fn convergence_metrics(&self) -> &'static [&'static str] {
+        &["l1_vphi"]
+    }
+
     fn gamma(&self) -> f64 {
         self.gamma
     }

@@ -77,6 +77,11 @@ pub trait Problem<const D: usize>: Sync + Send {
     /// The smallest resolution whose measurements still mean something (tests, metric
     /// listings).
     fn small_n(&self) -> usize;
+    /// The error norms whose convergence with resolution `cargo xtask converge` tabulates
+    /// (none: the problem has no convergence study).
+    fn convergence_metrics(&self) -> &'static [&'static str] {
+        &[]
+    }
     /// The mesh solver's default `n` (cells per unit length): by default the particles'
     /// (particles per unit length), overridden where the study's meshes are finer.
     fn default_mesh_n(&self) -> usize {
@@ -175,6 +180,10 @@ impl AnyProblem {
 
     pub fn resolution_meaning(&self) -> &'static str {
         with_problem!(self, p => p.resolution_meaning())
+    }
+
+    pub fn convergence_metrics(&self) -> &'static [&'static str] {
+        with_problem!(self, p => p.convergence_metrics())
     }
 
     pub fn small_n(&self) -> usize {

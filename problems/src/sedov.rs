@@ -138,6 +138,10 @@ impl Problem<3> for Sedov {
         12
     }
 
+    fn convergence_metrics(&self) -> &'static [&'static str] {
+        &["l1_rho", "l1_vr", "l1_p"]
+    }
+
     fn gamma(&self) -> f64 {
         self.gamma
     }

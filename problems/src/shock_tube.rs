@@ -206,6 +206,10 @@ impl Problem<1> for ShockTube {
         400
     }
 
+    fn convergence_metrics(&self) -> &'static [&'static str] {
+        &["l1_rho", "l1_v", "l1_u"]
+    }
+
     fn gamma(&self) -> f64 {
         self.gamma
     }

@@ -201,18 +201,23 @@ impl Case {
         }
     }
 
-    /// `<problem>-<scheme>[-<gradient>][-<limiter>]-n<N>`.
+    /// `<problem>-<label>-n<N>`.
     pub fn id(&self) -> String {
-        let mut id = format!("{}-{}", self.problem, self.scheme);
+        format!("{}-{}-n{}", self.problem, self.label(), self.n)
+    }
+
+    /// The method: `<scheme>[-<gradient>][-<limiter>]` (`fvm` for the mesh).
+    pub fn label(&self) -> String {
+        let mut s = self.scheme.to_string();
         if let Some(g) = self.gradient {
-            id.push('-');
-            id.push_str(g.name());
+            s.push('-');
+            s.push_str(g.name());
         }
         if let Some(l) = self.limiter {
-            id.push('-');
-            id.push_str(l.name());
+            s.push('-');
+            s.push_str(l.name());
         }
-        id + &format!("-n{}", self.n)
+        s
     }
 
     /// The case a record describes (None for a spec this code cannot parse).

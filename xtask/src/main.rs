@@ -2,6 +2,7 @@
 
 mod cases;
 mod checkpoint;
+mod converge;
 mod exact;
 mod interrupt;
 mod matrix;
@@ -61,6 +62,9 @@ enum Cmd {
     /// Merge the records of several matrix output directories (e.g. the shards of one preset)
     /// into one results.csv / results.json, ordered as the unsharded matrix orders them.
     Collect(matrix::CollectArgs),
+    /// L1 error norms of one problem against resolution for every method of a preset, with
+    /// the fitted slope and its standard error (reports/convergence-<problem>.md and .csv).
+    Converge(converge::ConvergeArgs),
     /// Recompute a stored run's metrics from its snapshot files (CSV or npz) and compare
     /// them with its run.json (exit 1 if any differs).
     Measure {
@@ -335,6 +339,7 @@ fn main() -> ExitCode {
         ),
         Cmd::Matrix(args) => matrix::matrix(args),
         Cmd::Collect(args) => matrix::collect(args),
+        Cmd::Converge(args) => converge::converge(args),
         Cmd::Measure { dir } => measure::measure(&dir),
         Cmd::Exact { which } => exact::exact(which).map(|()| ExitCode::SUCCESS),
     };

@@ -159,7 +159,7 @@ impl Row {
         }
     }
 
-    fn metric(&self, name: &str) -> Option<f64> {
+    pub fn metric(&self, name: &str) -> Option<f64> {
         match &self.outcome {
             Outcome::Done(r) => r.metrics.get(name).copied(),
             Outcome::Error(_) => None,
@@ -181,7 +181,7 @@ fn finished(dir: &Path, case: &Case) -> Option<RunRecord> {
 /// `selection`): the selection's cases first in its order, then the others by directory name.
 /// A case recorded in several directories appears once: its first current record, else its
 /// first record.
-fn rows_on_disk(outs: &[&Path], selection: &[Case]) -> Result<Vec<Row>> {
+pub fn rows_on_disk(outs: &[&Path], selection: &[Case]) -> Result<Vec<Row>> {
     let mut names: Vec<(String, PathBuf)> = Vec::new();
     for out in outs {
         let entries =
@@ -436,7 +436,7 @@ impl Selection {
     }
 
     /// The preset's cases that the options keep, ignoring the shard.
-    fn select(&self) -> Result<(Preset, Vec<Case>)> {
+    pub fn select(&self) -> Result<(Preset, Vec<Case>)> {
         let preset = Preset::load(&self.preset)?;
         let cases = cases::select(&preset, &self.filter())?;
         Ok((preset, cases))
