@@ -100,7 +100,8 @@ impl Blob {
         (0..s.len())
             .filter(|&i| s.rho[i] > rho_min && s.u[i] < u_max)
             .map(|i| s.m[i])
-            .sum()
+            // from +0: an empty `sum` of f64 is -0, printed as a negative fraction
+            .fold(0.0, |a, b| a + b)
     }
 
     /// Radial velocity perturbation at offset d from the cloud centre: eps v_w cos(8 theta)

@@ -315,10 +315,13 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
         // a metric that is missing (a failed run) fails the claim
         let ok = ratio.is_some_and(|r| r <= cl.max_ratio);
         println!(
-            "claim: {} {} {}{} {}(n={}) / {}(n={}) = {} <= {} : {}  ({})",
+            "claim: {} {}{}{} {}(n={}) / {}(n={}) = {} <= {} : {}  ({})",
             cl.problem,
             cl.scheme,
-            cl.gradient,
+            Some(&cl.gradient)
+                .filter(|g| *g != crate::run::NOT_APPLICABLE)
+                .map(|g| format!(" {g}"))
+                .unwrap_or_default(),
             cl.limiter
                 .as_deref()
                 .map(|l| format!(" {l}"))
