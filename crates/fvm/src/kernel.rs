@@ -323,13 +323,15 @@ impl<'a, const D: usize> Row<'a, D> {
         }
     }
 
-    /// Cells `i..i + L` as conserved variables.
+    /// Component `k` (`rho`, the `D` of `v` or `m`, then `p` or `E`).
     #[inline(always)]
-    pub fn u<const T: bool>(&self, i: usize) -> U<D> {
-        U {
-            rho: load::<T>(self.a, i),
-            m: each(|k| load::<T>(self.v[k], i)),
-            e: load::<T>(self.b, i),
+    pub fn comp(&self, k: usize) -> &'a [f64] {
+        if k == 0 {
+            self.a
+        } else if k <= D {
+            self.v[k - 1]
+        } else {
+            self.b
         }
     }
 
@@ -363,6 +365,18 @@ impl<'a, const D: usize> RowMut<'a, D> {
     #[inline(always)]
     pub fn len(&self) -> usize {
         self.a.len()
+    }
+
+    /// Component `k`, as [`Row::comp`].
+    #[inline(always)]
+    pub fn comp(&mut self, k: usize) -> &mut [f64] {
+        if k == 0 {
+            self.a
+        } else if k <= D {
+            self.v[k - 1]
+        } else {
+            self.b
+        }
     }
 
     #[inline(always)]
@@ -551,14 +565,19 @@ pub(crate) fn face<const D: usize, const DIR: usize>(
     (f, bad)
 }
 
-/// [`crate::hllc::half_slope`] of every cell of `c` from `m` (below) and `p` (above).
+/// [`crate::hllc::half_slope`] of every cell of `c` from `m` (below) and `p` (above), one
+/// component at a time (the components' slopes are independent; few live pointers).
 #[inline(always)]
 fn slopes_impl<const D: usize>(m: &Row<D>, c: &Row<D>, p: &Row<D>, out: &mut RowMut<D>) {
     let n = out.len();
-    let (m, c, p) = (m.sub(0, n), c.sub(0, n), p.sub(0, n));
-    groups!(n, |i, T| {
-        out.set_w::<T>(i, &half_slope(&m.w::<T>(i), &c.w::<T>(i), &p.w::<T>(i)));
-    });
+    for k in 0..D + 2 {
+        let (m, c, p) = (&m.comp(k)[..n], &c.comp(k)[..n], &p.comp(k)[..n]);
+        let o = &mut out.comp(k)[..n];
+        groups!(n, |i, T| {
+            let (m, c, p) = (load::<T>(m, i), load::<T>(c, i), load::<T>(p, i));
+            store::<T>(o, i, 0.5 * minmod(c - m, p - c));
+        });
+    }
 }
 
 /// The faces of a row of faces normal to `DIR`: face `i` between cell `l[i]` (half slope
@@ -639,40 +658,46 @@ fn update_impl<const D: usize, const SECOND: bool>(
 ) -> (u64, f64) {
     let n = u1.len();
     let (zero, half, dt) = (V::splat(0.0), V::splat(0.5), V::splat(dt));
+    // the new conserved variables, one component at a time (each depends only on its own
+    // fluxes): du = -sum_d (F_hi - F_lo) / dx_d, summed from zero in axis order
+    // (Cons::add_scaled), then the stage
+    for k in 0..D + 2 {
+        // momentum components multiply in the other order (as Cons::add_scaled does)
+        let mom = k >= 1 && k <= D;
+        let lo: [&[f64]; D] = each(|d| &lo[d].comp(k)[..n]);
+        let hi: [&[f64]; D] = each(|d| &hi[d].comp(k)[..n]);
+        let a = &u0.comp(k)[..n];
+        let out = &mut u1.comp(k)[..n];
+        groups!(n, |i, T| {
+            let mut du = zero;
+            for d in 0..D {
+                let (h, l, s) = (
+                    load::<T>(hi[d], i),
+                    load::<T>(lo[d], i),
+                    V::splat(-inv_dx[d]),
+                );
+                du += if mom { (h - l) * s } else { s * (h - l) };
+            }
+            let a = load::<T>(a, i);
+            let u = if SECOND {
+                let b = load::<T>(out, i);
+                if mom {
+                    (a + (b + du * dt)) * half
+                } else {
+                    half * (a + (b + dt * du))
+                }
+            } else if mom {
+                a + du * dt
+            } else {
+                a + dt * du
+            };
+            store::<T>(out, i, u);
+        });
+    }
+    // their primitives, health and CFL signal
     let (mut bad, mut signal) = (0u64, V::splat(0.0));
-    let u0 = u0.sub(0, n);
-    let lo: [Row<D>; D] = std::array::from_fn(|d| lo[d].sub(0, n));
-    let hi: [Row<D>; D] = std::array::from_fn(|d| hi[d].sub(0, n));
     groups!(n, |i, T| {
-        // du = -sum_d (F_hi - F_lo) / dx_d, summed from zero in axis order (Cons::add_scaled)
-        let mut du = U::<D> {
-            rho: zero,
-            m: [zero; D],
-            e: zero,
-        };
-        for d in 0..D {
-            let (h, l, s) = (hi[d].u::<T>(i), lo[d].u::<T>(i), V::splat(-inv_dx[d]));
-            du.rho += s * (h.rho - l.rho);
-            for k in 0..D {
-                du.m[k] += (h.m[k] - l.m[k]) * s;
-            }
-            du.e += s * (h.e - l.e);
-        }
-        let a = u0.u::<T>(i);
-        let u = if SECOND {
-            let b = u1.u::<T>(i);
-            U {
-                rho: half * (a.rho + (b.rho + dt * du.rho)),
-                m: each(|k| (a.m[k] + (b.m[k] + du.m[k] * dt)) * half),
-                e: half * (a.e + (b.e + dt * du.e)),
-            }
-        } else {
-            U {
-                rho: a.rho + dt * du.rho,
-                m: each(|k| a.m[k] + du.m[k] * dt),
-                e: a.e + dt * du.e,
-            }
-        };
+        let u = u1.u::<T>(i);
         let w = prim(&u, gamma);
         let mut ok = u.rho.finite() & u.e.finite() & u.rho.gt(zero) & w.p.gt(zero);
         for m in &u.m {
@@ -689,7 +714,6 @@ fn update_impl<const D: usize, const SECOND: bool>(
             // lanes past the end repeat the last cell, so they do not change the max
             signal = signal.max(s);
         }
-        u1.set_u::<T>(i, &u);
         w_out.set_w::<T>(i, &w);
     });
     (bad, signal.0.iter().fold(0.0, |a, &b| a.max(b)))

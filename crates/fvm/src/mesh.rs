@@ -2,14 +2,16 @@
 //! RK2, CFL time step, health checks. `docs/fvm.md`.
 //!
 //! Cells are numbered axis 0 fastest (`c = i_0 + n_0 (i_1 + n_1 i_2)`, the snapshot order) and
-//! stored by rows along axis 0 as structures of arrays ([`crate::kernel`]). Each stage runs
-//! one flux pass per axis beyond 0, writing the flux through the lower face of every cell into
-//! that axis's own array (each face computed once), then one gather per row that computes the
-//! row's faces along axis 0, differences the fluxes, advances the conserved variables,
-//! recomputes the primitives and checks them. Both passes run in parallel over rows, each
-//! writing only its own slots; the only reductions are an integer count, a max and a
-//! first-index search, none of which depends on the order, so results are identical for any
-//! thread count.
+//! stored by rows along axis 0 as structures of arrays ([`crate::kernel`]). Each stage is one
+//! parallel pass over blocks of rows ([`Plan`]) that, row by row, computes the half slopes and
+//! face fluxes along axes 1 and 2 just before they are needed (kept in small ring buffers of
+//! rows, so they never go to memory), the row's faces along axis 0, differences the fluxes,
+//! advances the conserved variables, recomputes the primitives and checks them. A task writes
+//! only its own rows; faces on the border of two tasks or blocks are computed by both (a face
+//! is a pure function of its cells, so both get the same bits) and counted by the task owning
+//! the cell above. The only reductions are an integer count, a max and a first-index search,
+//! none of which depends on the order, so results are identical for any thread count and any
+//! split into tasks.
 
 use std::sync::Arc;
 
@@ -97,11 +99,9 @@ struct Grid<const D: usize> {
     stride: [usize; D],
     periodic: [bool; D],
     len: usize,
-    /// Rows along axis 0 (`len / n[0]`); a row is the unit of storage and of parallel work.
-    rows: usize,
 }
 
-/// Rows per parallel job at least (a few thousand cells).
+/// Rows per parallel task at least (a few thousand cells).
 fn min_rows(nx: usize) -> usize {
     (4096 / nx).max(1)
 }
@@ -136,34 +136,6 @@ impl<const D: usize> Grid<D> {
         let rs = self.stride[d] / self.n[0];
         let i = (r / rs) % self.n[d];
         r - i * rs + self.shift(d, i, off) * rs
-    }
-
-    /// Rows of faces in the flux array of axis `d >= 1`: the lower faces of every row, then on
-    /// an open axis the upper (boundary) faces of the rows at its top.
-    fn face_rows(&self, d: usize) -> usize {
-        self.rows
-            + if self.periodic[d] {
-                0
-            } else {
-                self.rows / self.n[d]
-            }
-    }
-
-    /// Row of the flux array of axis `d >= 1` holding the upper faces of row `r`.
-    fn upper_faces(&self, r: usize, d: usize) -> usize {
-        let rs = self.stride[d] / self.n[0];
-        let i = (r / rs) % self.n[d];
-        if self.periodic[d] || i + 1 < self.n[d] {
-            self.row_moved(r, d, 1)
-        } else {
-            self.rows + r % rs + r / (rs * self.n[d]) * rs
-        }
-    }
-
-    /// The top row along axis `d` whose upper faces are boundary row `e` of the flux array.
-    fn top_row(&self, e: usize, d: usize) -> usize {
-        let rs = self.stride[d] / self.n[0];
-        e % rs + (self.n[d] - 1) * rs + e / rs * rs * self.n[d]
     }
 }
 
@@ -217,11 +189,6 @@ pub struct Mesh<const D: usize> {
     w0: Vec<f64>,
     w1: Vec<f64>,
     w2: Vec<f64>,
-    /// Face fluxes per axis. Axis 0: the `n_0 + 1` faces of each row, written by the gather of
-    /// that row. Other axes: see [`Grid::face_rows`].
-    flux: [Vec<f64>; D],
-    /// Half slopes along one axis beyond 0 (scratch of its flux pass).
-    slope: Vec<f64>,
     tag: Vec<u32>,
     t: f64,
     step: u64,
@@ -292,7 +259,6 @@ impl<const D: usize> Mesh<D> {
             stride,
             periodic: domain.periodic,
             len,
-            rows: len / cells[0],
         };
         let mut mesh = Self {
             cfg: cfg.clone(),
@@ -307,12 +273,6 @@ impl<const D: usize> Mesh<D> {
             w0: Vec::new(),
             w1: vec![0.0; (D + 2) * len],
             w2: vec![0.0; (D + 2) * len],
-            flux: std::array::from_fn(|d| {
-                let rows = if d == 0 { grid.rows } else { grid.face_rows(d) };
-                // axis 0 stores n_0 + 1 faces per row
-                vec![0.0; rows * (D + 2) * (cells[0] + (d == 0) as usize)]
-            }),
-            slope: vec![0.0; if D > 1 { (D + 2) * len } else { 0 }],
             tag: Vec::new(),
             t: 0.0,
             step: 0,
@@ -464,10 +424,8 @@ impl<const D: usize> Mesh<D> {
         let pool = self.pool.clone();
         let mut body = || -> Result<f64, FailureReason> {
             let (g, gas, inv_dx) = (&self.grid, Gas::new(self.gamma), self.inv_dx);
-            let mut fallback = axis_passes(g, &self.w0, &mut self.flux, &mut self.slope, &gas);
-            let (fell, _) = gather::<D, false>(
+            let (fell, _) = stage::<D, false>(
                 g,
-                &mut self.flux,
                 inv_dx,
                 dt,
                 &gas,
@@ -476,10 +434,8 @@ impl<const D: usize> Mesh<D> {
                 &self.w0,
                 &mut self.w1,
             )?;
-            fallback += fell + axis_passes(g, &self.w1, &mut self.flux, &mut self.slope, &gas);
-            let (fell, signal) = gather::<D, true>(
+            let (fell2, signal) = stage::<D, true>(
                 g,
-                &mut self.flux,
                 inv_dx,
                 dt,
                 &gas,
@@ -488,7 +444,7 @@ impl<const D: usize> Mesh<D> {
                 &self.w1,
                 &mut self.w2,
             )?;
-            self.counters.fallback_faces += fallback + fell;
+            self.counters.fallback_faces += fell + fell2;
             Ok(signal)
         };
         let signal = match &pool {
@@ -659,64 +615,6 @@ fn check<const D: usize>(c: usize, u: &Cons<D>, w: &Prim<D>) -> Result<(), Failu
     Ok(())
 }
 
-/// The flux passes of the axes beyond 0 (axis 0 is done row by row in the gather); returns
-/// the number of first-order fallback faces.
-fn axis_passes<const D: usize>(
-    g: &Grid<D>,
-    w: &[f64],
-    flux: &mut [Vec<f64>; D],
-    slope: &mut [f64],
-    gas: &Gas,
-) -> u64 {
-    let mut fallback = 0;
-    for (d, f) in flux.iter_mut().enumerate().skip(1) {
-        fallback += match d {
-            1 => axis_pass::<D, 1>(g, w, f, slope, gas),
-            2 => axis_pass::<D, 2>(g, w, f, slope, gas),
-            _ => unreachable!("at most three dimensions"),
-        };
-    }
-    fallback
-}
-
-/// Flux through the lower face of every cell along axis `DIR >= 1`, a row at a time, then on
-/// an open axis the boundary flux `hllc(w, w)` through the upper faces of the top rows. The
-/// half slopes along `DIR` are first computed once per cell into `slope`.
-fn axis_pass<const D: usize, const DIR: usize>(
-    g: &Grid<D>,
-    w: &[f64],
-    out: &mut [f64],
-    slope: &mut [f64],
-    gas: &Gas,
-) -> u64 {
-    let (nx, blk) = (g.n[0], g.block());
-    let row = |r: usize| Row::<D>::of(&w[r * blk..(r + 1) * blk], nx);
-    slope
-        .par_chunks_mut(blk)
-        .with_min_len(min_rows(nx))
-        .enumerate()
-        .for_each(|(r, s)| {
-            let (m1, p1) = (g.row_moved(r, DIR, -1), g.row_moved(r, DIR, 1));
-            kernel::slopes(&row(m1), &row(r), &row(p1), &mut RowMut::of(s, nx));
-        });
-    let slope = &*slope;
-    let srow = |r: usize| Row::<D>::of(&slope[r * blk..(r + 1) * blk], nx);
-    out.par_chunks_mut(blk)
-        .with_min_len(min_rows(nx))
-        .enumerate()
-        .map(|(r, o)| {
-            let mut o = RowMut::of(o, nx);
-            if r >= g.rows {
-                kernel::edge_faces::<D, DIR>(&row(g.top_row(r - g.rows, DIR)), &mut o, gas);
-                return 0;
-            }
-            // on an open axis the cell below the bottom row is that row, with its own slope
-            let m1 = g.row_moved(r, DIR, -1);
-            kernel::faces::<D, DIR>(&row(m1), &srow(m1), &row(r), &srow(r), &mut o, gas)
-        })
-        .sum()
-}
-
 /// The `n_0 + 1` faces of row `w` along axis 0 into `out`, with `s` as scratch for the half
 /// slopes; returns the fallbacks among the lower faces of the cells (the last face is the
 /// upper boundary: on a periodic axis the first face again, on an open one `hllc(w, w)` of
@@ -766,16 +664,106 @@ fn x_faces<const D: usize>(
     fell
 }
 
-/// Per row: the faces along axis 0, then the difference of the face fluxes of each cell, one
-/// RK2 stage, the new primitives and their check. Stage 1 (`SECOND = false`):
-/// `U1 = U0 + dt L`; stage 2: `U1 = (U0 + U1 + dt L) / 2` in place. `w_in` are the primitives
-/// of the stage's input, `w_out` receives the new ones. Returns the fallback faces along axis
-/// 0 and the largest CFL signal of the new state (after stage 2; 0 after stage 1), or the
-/// first failing cell's reason.
+/// How a stage is split into parallel tasks. A task owns consecutive rows: a run of rows along
+/// axis 1 in 2D, a run of whole planes along axis 2 in 3D (the last run may be shorter). It
+/// walks them in blocks of at most `block` rows along axis 1, each block sliding up axis 1 and,
+/// in 3D, up axis 2 through the task's planes, so that the half slopes and face fluxes along
+/// axes 1 and 2 are computed just before the rows that use them and stay in cache (ring buffers
+/// of rows, [`Scratch`]). Results do not depend on the plan: every face is a pure function of
+/// its cells, and faces between tasks or blocks are computed on both sides.
+#[derive(Clone, Copy, Debug)]
+struct Plan {
+    /// Cells along axes 1 and 2 (1 for an axis the mesh does not have).
+    n1: usize,
+    n2: usize,
+    /// Rows along axis 1 per task (1D, 2D) or planes along axis 2 per task (3D).
+    per_task: usize,
+    /// Rows along axis 1 per block.
+    block: usize,
+    /// Whether the tasks are runs of planes (3D).
+    planes: bool,
+}
+
+impl Plan {
+    fn new<const D: usize>(g: &Grid<D>) -> Self {
+        let n1 = if D > 1 { g.n[1] } else { 1 };
+        let n2 = if D > 2 { g.n[2] } else { 1 };
+        let (nx, min) = (g.n[0], min_rows(g.n[0]));
+        if D > 2 {
+            // the rings along axis 2 hold about 2 x 80 kB (cache-sized), 16 planes per task
+            // make the faces computed twice along axis 2 a sixteenth of them
+            let block = (2048 / nx).max(4).min(n1);
+            let per_task = 16.max(min.div_ceil(n1)).min(n2);
+            Self {
+                n1,
+                n2,
+                per_task,
+                block,
+                planes: true,
+            }
+        } else {
+            let per_task = 64.max(min).min(n1);
+            Self {
+                n1,
+                n2,
+                per_task,
+                block: per_task,
+                planes: false,
+            }
+        }
+    }
+
+    /// Rows of storage per task.
+    fn task_rows(&self) -> usize {
+        if self.planes {
+            self.per_task * self.n1
+        } else {
+            self.per_task
+        }
+    }
+}
+
+/// Scratch rows of a task (one set per thread, reused): the `n_0 + 1` faces of a row along
+/// axis 0; two rows of half slopes and two of face fluxes along axis 1 (the current row's
+/// and the next one's); along axis 2 a ring of `block + 1` rows each of half slopes and of
+/// face fluxes (the block's rows in the current plane and those of the next plane already
+/// done). Every value is written before it is read.
+#[derive(Default)]
+struct Scratch {
+    fx: Vec<f64>,
+    s1: Vec<f64>,
+    f1: Vec<f64>,
+    s2: Vec<f64>,
+    f2: Vec<f64>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::default();
+}
+
+/// Row `k` of a scratch buffer.
+#[inline(always)]
+fn slot<const D: usize>(v: &[f64], k: usize, nx: usize) -> Row<'_, D> {
+    let blk = (D + 2) * nx;
+    Row::of(&v[k * blk..(k + 1) * blk], nx)
+}
+
+#[inline(always)]
+fn slot_mut<const D: usize>(v: &mut [f64], k: usize, nx: usize) -> RowMut<'_, D> {
+    let blk = (D + 2) * nx;
+    RowMut::of(&mut v[k * blk..(k + 1) * blk], nx)
+}
+
+/// One RK2 stage over every cell: per row the faces along each axis, the difference of the
+/// face fluxes of each cell, the new conserved variables, their primitives and their check.
+/// Stage 1 (`SECOND = false`): `U1 = U0 + dt L`; stage 2: `U1 = (U0 + U1 + dt L) / 2` in place.
+/// `w_in` are the primitives of the stage's input, `w_out` receives the new ones. Returns the
+/// fallback faces (each face counted once: the lower faces of the cells, the open upper
+/// boundaries have none) and the largest CFL signal of the new state (after stage 2; 0 after
+/// stage 1), or the first failing cell's reason.
 #[allow(clippy::too_many_arguments)]
-fn gather<const D: usize, const SECOND: bool>(
+fn stage<const D: usize, const SECOND: bool>(
     g: &Grid<D>,
-    flux: &mut [Vec<f64>; D],
     inv_dx: [f64; D],
     dt: f64,
     gas: &Gas,
@@ -784,63 +772,30 @@ fn gather<const D: usize, const SECOND: bool>(
     w_in: &[f64],
     w_out: &mut [f64],
 ) -> Result<(u64, f64), FailureReason> {
+    let plan = Plan::new(g);
     let (nx, blk) = (g.n[0], g.block());
-    let (fx, fd) = flux.split_at_mut(1);
-    let fd = &*fd;
-    let gamma = gas.gamma;
+    let chunk = plan.task_rows() * blk;
     let (fell, signal, failure) = u1
-        .par_chunks_mut(blk)
-        .zip(w_out.par_chunks_mut(blk))
-        .zip(fx[0].par_chunks_mut(blk + D + 2))
-        .with_min_len(min_rows(nx))
+        .par_chunks_mut(chunk)
+        .zip(w_out.par_chunks_mut(chunk))
         .enumerate()
-        .map(|(r, ((u1, w_out), fx))| {
-            let w = Row::<D>::of(&w_in[r * blk..(r + 1) * blk], nx);
-            // w_out is the slopes' scratch until the update writes it
-            let fell = x_faces(
-                g,
-                &w,
-                &mut RowMut::of(w_out, nx),
-                &mut RowMut::of(fx, nx + 1),
-                gas,
-            );
-            let fx = Row::<D>::of(fx, nx + 1);
-            // lower and upper faces of the row's cells along each axis
-            let lo: [Row<D>; D] = std::array::from_fn(|d| match d {
-                0 => fx.sub(0, nx),
-                _ => Row::of(&fd[d - 1][r * blk..(r + 1) * blk], nx),
-            });
-            let hi: [Row<D>; D] = std::array::from_fn(|d| match d {
-                0 => fx.sub(1, nx),
-                _ => {
-                    let h = g.upper_faces(r, d);
-                    Row::of(&fd[d - 1][h * blk..(h + 1) * blk], nx)
+        .map(|(t, (u1, w_out))| {
+            SCRATCH.with(|sc| {
+                let mut sc = sc.borrow_mut();
+                let sc = &mut *sc;
+                sc.fx.resize((nx + 1) * (D + 2), 0.0);
+                let (n1, n2) = if D > 1 { (2 * blk, 0) } else { (0, 0) };
+                let n2 = if D > 2 { (plan.block + 1) * blk } else { n2 };
+                for (v, n) in [
+                    (&mut sc.s1, n1),
+                    (&mut sc.f1, n1),
+                    (&mut sc.s2, n2),
+                    (&mut sc.f2, n2),
+                ] {
+                    v.resize(n, 0.0);
                 }
-            });
-            let u0 = Row::<D>::of(&u0[r * blk..(r + 1) * blk], nx);
-            let mut u1 = RowMut::<D>::of(u1, nx);
-            let mut w_out = RowMut::<D>::of(w_out, nx);
-            let (bad, signal) =
-                kernel::update::<D, SECOND>(&lo, &hi, &u0, &mut u1, &mut w_out, &inv_dx, dt, gamma);
-            if bad == 0 {
-                return (fell, signal, None);
-            }
-            // the first failing cell of the row, with its reason
-            let failure = (0..nx).find_map(|i| {
-                let c = r * nx + i;
-                let cons = Cons {
-                    rho: u1.a[i],
-                    m: Vector::<D>::from_fn(|k, _| u1.v[k][i]),
-                    e: u1.b[i],
-                };
-                let w = Prim {
-                    rho: w_out.a[i],
-                    v: Vector::<D>::from_fn(|k, _| w_out.v[k][i]),
-                    p: w_out.b[i],
-                };
-                check(c, &cons, &w).err().map(|e| (c, e))
-            });
-            (fell, signal, failure)
+                task::<D, SECOND>(g, &plan, t, sc, gas, inv_dx, dt, u0, u1, w_in, w_out)
+            })
         })
         .reduce(
             || (0, 0.0, None),
@@ -856,4 +811,176 @@ fn gather<const D: usize, const SECOND: bool>(
         Some((_, r)) => Err(r),
         None => Ok((fell, signal)),
     }
+}
+
+/// Task `t` of [`stage`] ([`Plan`]): `u1` and `w_out` are its rows.
+#[allow(clippy::too_many_arguments)]
+fn task<const D: usize, const SECOND: bool>(
+    g: &Grid<D>,
+    plan: &Plan,
+    t: usize,
+    sc: &mut Scratch,
+    gas: &Gas,
+    inv_dx: [f64; D],
+    dt: f64,
+    u0: &[f64],
+    u1: &mut [f64],
+    w_in: &[f64],
+    w_out: &mut [f64],
+) -> (u64, f64, Option<(usize, FailureReason)>) {
+    let (nx, blk) = (g.n[0], g.block());
+    let Plan { n1, n2, block, .. } = *plan;
+    // rows i1 in a..b of the planes i2 in c..e
+    let (a, b, c, e) = if plan.planes {
+        let c = t * plan.per_task;
+        (0, n1, c, (c + plan.per_task).min(n2))
+    } else {
+        let a = t * plan.per_task;
+        (a, (a + plan.per_task).min(n1), 0, 1)
+    };
+    let first = a + n1 * c;
+    let row = |r: usize| Row::<D>::of(&w_in[r * blk..(r + 1) * blk], nx);
+    // the half slopes along axis `d` of row `r` into `out`
+    let slopes = |r: usize, d: usize, out: &mut RowMut<D>| {
+        let (m1, p1) = (g.row_moved(r, d, -1), g.row_moved(r, d, 1));
+        kernel::slopes(&row(m1), &row(r), &row(p1), out);
+    };
+    let Scratch { fx, s1, f1, s2, f2 } = sc;
+    let (mut fell, mut signal) = (0u64, 0.0f64);
+    let mut failure: Option<(usize, FailureReason)> = None;
+    let mut a1 = a;
+    while a1 < b {
+        let b1 = (a1 + block).min(b);
+        let m = b1 - a1;
+        if D > 2 {
+            // slopes and lower faces along axis 2 of the block's rows in plane c into slots
+            // 0..m (slot m is free until the first upper faces); on an open axis the cell below
+            // the bottom row is that row, with its own slope
+            for i1 in a1..b1 {
+                let (r, k) = (i1 + n1 * c, i1 - a1);
+                let lo = g.row_moved(r, 2, -1);
+                slopes(lo, 2, &mut slot_mut(s2, m, nx));
+                slopes(r, 2, &mut slot_mut(s2, k, nx));
+                fell += kernel::faces::<D, 2>(
+                    &row(lo),
+                    &slot(s2, m, nx),
+                    &row(r),
+                    &slot(s2, k, nx),
+                    &mut slot_mut(f2, k, nx),
+                    gas,
+                );
+            }
+        }
+        for i2 in c..e {
+            if D > 1 {
+                // likewise along axis 1 for the block's first row in this plane (slot 0)
+                let r = a1 + n1 * i2;
+                let lo = g.row_moved(r, 1, -1);
+                slopes(lo, 1, &mut slot_mut(s1, 1, nx));
+                slopes(r, 1, &mut slot_mut(s1, 0, nx));
+                fell += kernel::faces::<D, 1>(
+                    &row(lo),
+                    &slot(s1, 1, nx),
+                    &row(r),
+                    &slot(s1, 0, nx),
+                    &mut slot_mut(f1, 0, nx),
+                    gas,
+                );
+            }
+            for i1 in a1..b1 {
+                let r = i1 + n1 * i2;
+                // slots of the row's own (lower faces) and the next row's (upper faces): along
+                // axis 1 alternating, along axis 2 the ring of m + 1 in the order rows are done
+                let (k1, h1) = ((i1 - a1) % 2, (i1 - a1 + 1) % 2);
+                let q = (i2 - c) * m + (i1 - a1);
+                let (k2, h2) = (q % (m + 1), (q + m) % (m + 1));
+                if D > 2 {
+                    if !g.periodic[2] && i2 + 1 == n2 {
+                        kernel::edge_faces::<D, 2>(&row(r), &mut slot_mut(f2, h2, nx), gas);
+                    } else {
+                        let up = g.row_moved(r, 2, 1);
+                        slopes(up, 2, &mut slot_mut(s2, h2, nx));
+                        let f = kernel::faces::<D, 2>(
+                            &row(r),
+                            &slot(s2, k2, nx),
+                            &row(up),
+                            &slot(s2, h2, nx),
+                            &mut slot_mut(f2, h2, nx),
+                            gas,
+                        );
+                        // the lower faces of the next row, if the task owns that row
+                        if i2 + 1 < e {
+                            fell += f;
+                        }
+                    }
+                }
+                if D > 1 {
+                    if !g.periodic[1] && i1 + 1 == n1 {
+                        kernel::edge_faces::<D, 1>(&row(r), &mut slot_mut(f1, h1, nx), gas);
+                    } else {
+                        let up = g.row_moved(r, 1, 1);
+                        slopes(up, 1, &mut slot_mut(s1, h1, nx));
+                        let f = kernel::faces::<D, 1>(
+                            &row(r),
+                            &slot(s1, k1, nx),
+                            &row(up),
+                            &slot(s1, h1, nx),
+                            &mut slot_mut(f1, h1, nx),
+                            gas,
+                        );
+                        if i1 + 1 < b1 {
+                            fell += f;
+                        }
+                    }
+                }
+                let lr = r - first;
+                let w = row(r);
+                // w_out is the slopes' scratch until the update writes it
+                let mut w_out = RowMut::<D>::of(&mut w_out[lr * blk..(lr + 1) * blk], nx);
+                fell += x_faces(g, &w, &mut w_out, &mut RowMut::of(fx, nx + 1), gas);
+                let fxr = Row::<D>::of(fx, nx + 1);
+                // lower and upper faces of the row's cells along each axis
+                let lo: [Row<D>; D] = std::array::from_fn(|d| match d {
+                    0 => fxr.sub(0, nx),
+                    1 => slot(f1, k1, nx),
+                    _ => slot(f2, k2, nx),
+                });
+                let hi: [Row<D>; D] = std::array::from_fn(|d| match d {
+                    0 => fxr.sub(1, nx),
+                    1 => slot(f1, h1, nx),
+                    _ => slot(f2, h2, nx),
+                });
+                let u0 = Row::<D>::of(&u0[r * blk..(r + 1) * blk], nx);
+                let mut u1 = RowMut::<D>::of(&mut u1[lr * blk..(lr + 1) * blk], nx);
+                let (bad, s) = kernel::update::<D, SECOND>(
+                    &lo, &hi, &u0, &mut u1, &mut w_out, &inv_dx, dt, gas.gamma,
+                );
+                signal = signal.max(s);
+                if bad == 0 {
+                    continue;
+                }
+                // the first failing cell of the row, with its reason
+                let found = (0..nx).find_map(|i| {
+                    let c = r * nx + i;
+                    let cons = Cons {
+                        rho: u1.a[i],
+                        m: Vector::<D>::from_fn(|k, _| u1.v[k][i]),
+                        e: u1.b[i],
+                    };
+                    let w = Prim {
+                        rho: w_out.a[i],
+                        v: Vector::<D>::from_fn(|k, _| w_out.v[k][i]),
+                        p: w_out.b[i],
+                    };
+                    check(c, &cons, &w).err().map(|e| (c, e))
+                });
+                failure = match (failure, found) {
+                    (Some(x), Some(y)) => Some(if x.0 <= y.0 { x } else { y }),
+                    (x, y) => x.or(y),
+                };
+            }
+        }
+        a1 = b1;
+    }
+    (fell, signal, failure)
 }

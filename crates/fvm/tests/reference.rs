@@ -158,3 +158,28 @@ fn rows_agree_with_the_per_cell_scheme_3d() {
         agrees(mesh::<3>(6, periodic, [1.0, 0.9, 1.2]), 2);
     }
 }
+
+/// Meshes large enough that a stage splits into several parallel tasks (runs of 64 rows in 2D,
+/// of 16 planes in 3D) and, in 3D, into blocks of a few rows along axis 1 (4 rows at 512 cells
+/// per row, the last block here of one row): the faces on their borders are computed on both
+/// sides and must still agree with the per-cell scheme, on open and periodic axes, with one and
+/// with two threads.
+#[test]
+fn rows_agree_across_tasks_and_blocks() {
+    fn cells<const D: usize>(n: [f64; D], periodic: [bool; D], threads: usize) -> Mesh<D> {
+        let d = Domain::new(Vector::<D>::zeros(), Vector::<D>::from(n), periodic);
+        let cfg = Config {
+            threads,
+            ..Config::default()
+        };
+        Mesh::new(d, 1.4, 1, &cfg, state::<D>).unwrap()
+    }
+    for periodic in [[false, true], [true, false]] {
+        for threads in [1, 2] {
+            agrees(cells::<2>([64.0, 131.0], periodic, threads), 2);
+        }
+    }
+    for periodic in [[false, false, true], [true, true, false]] {
+        agrees(cells::<3>([512.0, 9.0, 35.0], periodic, 2), 1);
+    }
+}
