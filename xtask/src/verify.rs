@@ -44,8 +44,11 @@ struct Case {
     rationale: String,
 }
 
-/// A relation between two cases: metric(n_high) <= max_ratio * metric(n_low). Its cases run
-/// whenever the claim is selected (`quick` claims under --quick), listed as cases or not.
+/// A relation between two runs, `metric(a) <= max_ratio * metric(b)`: either convergence of
+/// one method (`n_low`, `n_high`: a is the method at n_high, b at n_low) or one method
+/// against another at the same resolution (`n` and `than`: a is the method, b the `than`
+/// method). Its runs happen whenever the claim is selected (`quick` claims under --quick),
+/// listed as cases or not; a run that failed or lacks the metric fails the claim.
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Claim {
@@ -56,12 +59,29 @@ struct Claim {
     #[serde(default)]
     limiter: Option<String>,
     metric: String,
-    n_low: usize,
-    n_high: usize,
+    #[serde(default)]
+    n_low: Option<usize>,
+    #[serde(default)]
+    n_high: Option<usize>,
+    #[serde(default)]
+    n: Option<usize>,
+    #[serde(default)]
+    than: Option<Than>,
     max_ratio: f64,
     #[serde(default)]
     quick: bool,
     rationale: String,
+}
+
+/// The method a comparison claim measures against.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Than {
+    scheme: String,
+    #[serde(default = "not_applicable")]
+    gradient: String,
+    #[serde(default)]
+    limiter: Option<String>,
 }
 
 /// What identifies a run of the verification set: problem, scheme, gradient, limiter, n and
@@ -170,14 +190,12 @@ fn validate(file: &BoundsFile) -> Result<()> {
         anyhow::ensure!(!c.rationale.trim().is_empty(), "{what}: empty rationale");
     }
     for cl in &file.claims {
-        let what = format!(
-            "claim on {} {} {} {}",
-            cl.problem, cl.scheme, cl.gradient, cl.metric
-        );
-        for n in [cl.n_low, cl.n_high] {
-            options(&cl.key(n)).with_context(|| what.clone())?;
+        let what = format!("claim on {}", cl.describe());
+        let (a, b) = cl.sides().with_context(|| what.clone())?;
+        for k in [&a, &b] {
+            options(k).with_context(|| what.clone())?;
         }
-        anyhow::ensure!(cl.n_low != cl.n_high, "{what}: n_low equals n_high");
+        anyhow::ensure!(a != b, "{what}: it compares a run with itself");
         anyhow::ensure!(
             cl.max_ratio.is_finite() && cl.max_ratio > 0.0,
             "{what}: max_ratio must be a positive number"
@@ -201,16 +219,55 @@ impl Case {
     }
 }
 
+fn method(scheme: &str, gradient: &str, limiter: &Option<String>) -> String {
+    let mut s = scheme.to_string();
+    for part in [
+        Some(gradient).filter(|g| *g != NOT_APPLICABLE),
+        limiter.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        s += &format!(" {part}");
+    }
+    s
+}
+
 impl Claim {
-    fn key(&self, n: usize) -> Key {
-        (
-            self.problem.clone(),
-            self.scheme.clone(),
-            self.gradient.clone(),
-            self.limiter.clone(),
-            n,
-            None,
-        )
+    fn key(&self, scheme: &str, gradient: &str, limiter: &Option<String>, n: usize) -> Key {
+        let (s, g, l) = (scheme.into(), gradient.into(), limiter.clone());
+        (self.problem.clone(), s, g, l, n, None)
+    }
+
+    /// The runs of the ratio: (numerator, denominator).
+    fn sides(&self) -> Result<(Key, Key)> {
+        let me = |n| self.key(&self.scheme, &self.gradient, &self.limiter, n);
+        match (self.n_low, self.n_high, self.n, &self.than) {
+            (Some(lo), Some(hi), None, None) => Ok((me(hi), me(lo))),
+            (None, None, Some(n), Some(t)) => {
+                Ok((me(n), self.key(&t.scheme, &t.gradient, &t.limiter, n)))
+            }
+            _ => anyhow::bail!(
+                "give either n_low and n_high (convergence) or n and than (one method against \
+                 another)"
+            ),
+        }
+    }
+
+    fn describe(&self) -> String {
+        let me = method(&self.scheme, &self.gradient, &self.limiter);
+        match (&self.than, self.n, self.n_low, self.n_high) {
+            (Some(t), Some(n), ..) => format!(
+                "{} {}: {me} / {} at n={n}",
+                self.problem,
+                self.metric,
+                method(&t.scheme, &t.gradient, &t.limiter)
+            ),
+            (_, _, Some(lo), Some(hi)) => {
+                format!("{} {}: {me} n={hi} / n={lo}", self.problem, self.metric)
+            }
+            _ => format!("{} {} {me}", self.problem, self.metric),
+        }
     }
 }
 
@@ -234,11 +291,12 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
     anyhow::ensure!(!cases.is_empty(), "{}: no cases selected", bounds.display());
     // the runs: the selected cases, then what the selected claims need beyond them
     let mut runs: Vec<Key> = Vec::new();
-    for k in cases.iter().map(|c| c.key()).chain(
-        claims
-            .iter()
-            .flat_map(|c| [c.key(c.n_low), c.key(c.n_high)]),
-    ) {
+    let sides: Vec<(Key, Key)> = claims.iter().map(|c| c.sides()).collect::<Result<_>>()?;
+    for k in cases
+        .iter()
+        .map(|c| c.key())
+        .chain(sides.iter().flat_map(|(a, b)| [a.clone(), b.clone()]))
+    {
         if !runs.contains(&k) {
             runs.push(k);
         }
@@ -306,40 +364,31 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
         if !bad.is_empty() {
             failures.push(format!("{label}: {}", bad.join("; ")));
         }
-        results.insert(key.clone(), rec.metrics);
+        // a failed or interrupted run has nothing a claim may use
+        let usable = rec.failure.is_none() && rec.status == "ok";
+        results.insert(
+            key.clone(),
+            if usable { rec.metrics } else { BTreeMap::new() },
+        );
     }
-    for cl in &claims {
-        let (lo, hi) = (&results[&cl.key(cl.n_low)], &results[&cl.key(cl.n_high)]);
-        let (a, b) = (lo.get(&cl.metric).copied(), hi.get(&cl.metric).copied());
-        let ratio = a.zip(b).map(|(a, b)| b / a);
+    for (cl, (a, b)) in claims.iter().zip(&sides) {
+        let (x, y) = (
+            results[a].get(&cl.metric).copied(),
+            results[b].get(&cl.metric).copied(),
+        );
+        let ratio = x.zip(y).map(|(x, y)| x / y);
         // a metric that is missing (a failed run) fails the claim
         let ok = ratio.is_some_and(|r| r <= cl.max_ratio);
         println!(
-            "claim: {} {}{}{} {}(n={}) / {}(n={}) = {} <= {} : {}  ({})",
-            cl.problem,
-            cl.scheme,
-            Some(&cl.gradient)
-                .filter(|g| *g != crate::run::NOT_APPLICABLE)
-                .map(|g| format!(" {g}"))
-                .unwrap_or_default(),
-            cl.limiter
-                .as_deref()
-                .map(|l| format!(" {l}"))
-                .unwrap_or_default(),
-            cl.metric,
-            cl.n_high,
-            cl.metric,
-            cl.n_low,
+            "claim: {} = {} <= {} : {}  ({})",
+            cl.describe(),
             ratio.map_or("missing".into(), |r| format!("{r:.3}")),
             cl.max_ratio,
             if ok { "ok" } else { "FAIL" },
             cl.rationale
         );
         if !ok {
-            failures.push(format!(
-                "claim on {} {} {} n={}..{} failed",
-                cl.problem, cl.scheme, cl.metric, cl.n_low, cl.n_high
-            ));
+            failures.push(format!("claim on {} failed", cl.describe()));
         }
     }
     let skipped = file.claims.len() - claims.len();

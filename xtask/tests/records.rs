@@ -658,7 +658,52 @@ fn verify_refuses_unknown_names_and_empty_bounds_before_running_anything() {
     let o = run(&["verify", "--quick", "--bounds", b.to_str().unwrap()], &d);
     assert_eq!(code(&o), 0, "{}{}", stdout(&o), stderr(&o));
     assert!(stdout(&o).contains("sod-ssph-std-n200"), "{}", stdout(&o));
-    assert!(stdout(&o).contains("claim: sod ssph std"), "{}", stdout(&o));
+    assert!(
+        stdout(&o).contains("claim: sod l1_rho: ssph std n=200 / n=100 = "),
+        "{}",
+        stdout(&o)
+    );
+    // one method against another at one n; a claim of neither or both forms is refused
+    let claim = |extra: &str, max: f64| {
+        format!(
+            r#"{{"about": "test", "cases": [
+            {{"problem": "sod", "scheme": "ssph", "gradient": "std", "n": 100, "quick": true,
+              "max": {{"l1_rho": 1.0}}, "rationale": "test"}}],
+          "claims": [
+            {{"problem": "sod", "scheme": "gsph", "gradient": "i-ia", "limiter": "van-leer",
+              "metric": "l1_rho", {extra} "max_ratio": {max}, "quick": true, "rationale": "test"}}]}}"#
+        )
+    };
+    let than = r#""n": 100, "than": {"scheme": "ssph", "gradient": "std"},"#;
+    for (extra, max, status, needle) in [
+        (
+            than,
+            1.0,
+            0,
+            "claim: sod l1_rho: gsph i-ia van-leer / ssph std at n=100 = ",
+        ),
+        (than, 0.01, 1, "FAIL"),
+        ("", 1.0, 2, "give either n_low and n_high"),
+        (
+            r#""n": 100, "n_low": 100, "n_high": 200, "than": {"scheme": "ssph", "gradient": "std"},"#,
+            1.0,
+            2,
+            "give either",
+        ),
+        (
+            r#""n": 100, "than": {"scheme": "gsph", "gradient": "i-ia", "limiter": "van-leer"},"#,
+            1.0,
+            2,
+            "compares a run with itself",
+        ),
+    ] {
+        let b = d.join("bounds-than.json");
+        fs::write(&b, claim(extra, max)).unwrap();
+        let o = run(&["verify", "--quick", "--bounds", b.to_str().unwrap()], &d);
+        let all = format!("{}{}", stdout(&o), stderr(&o));
+        assert_eq!(code(&o), status, "{extra}: {all}");
+        assert!(all.contains(needle), "{extra}: {all}");
+    }
 }
 
 #[test]
