@@ -207,7 +207,7 @@ fn csv(ns: &[usize], lines: &[Line]) -> Result<Vec<u8>> {
         ]);
         w.write_record(&rec)?;
     }
-    Ok(w.into_inner().context("csv buffer")?)
+    w.into_inner().context("csv buffer")
 }
 
 pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
