@@ -320,6 +320,9 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // the version of the tree as the process starts (what `cargo xtask` has just built), not
+    // as it is when a long run ends and writes its record
+    record::code_version();
     if let Err(e) = interrupt::install() {
         eprintln!("error: cannot install the signal handlers: {e}");
         return ExitCode::from(2);
