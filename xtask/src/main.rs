@@ -57,7 +57,7 @@ enum Cmd {
         #[arg(long)]
         check: bool,
     },
-    /// Run the scheme x gradient x limiter matrix over problems (resumable; finished runs are skipped)
+    /// Run the cases of a preset: per problem, combinations x resolutions and the mesh (resumable: finished runs are skipped; shardable)
     Matrix(matrix::MatrixArgs),
     /// Merge the records of several matrix output directories (e.g. the shards of one preset)
     /// into one results.csv / results.json, ordered as the unsharded matrix orders them.

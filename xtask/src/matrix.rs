@@ -63,7 +63,7 @@ pub fn fnv1a(s: &str) -> u64 {
     })
 }
 
-/// Run the scheme x gradient x limiter matrix over problems.
+/// Run the cases of a preset (per problem: combinations x resolutions, and the mesh).
 ///
 /// Cases run in order and finished ones are skipped, so an interrupted matrix continues where it
 /// stopped. Exit status: 0 when every case ran (finished or failed numerically), 1 when any case
