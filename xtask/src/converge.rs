@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use crate::cases::{self, Case};
-use crate::matrix::{self, MatrixArgs, Outcome, Row, Selection};
+use crate::matrix::{self, Execution, MatrixArgs, Outcome, Row, Selection};
 use crate::record::{workspace_root, write_atomic};
 
 #[derive(Args, Debug, Clone)]
@@ -28,12 +28,8 @@ pub struct ConvergeArgs {
     pub metrics: Option<Vec<String>>,
     #[command(flatten)]
     pub select: Selection,
-    /// Cases run in parallel.
-    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = crate::args::positive_int)]
-    pub jobs: usize,
-    /// Threads per run (0 = all cores). Default: 0 with --jobs 1, else 1.
-    #[arg(long, allow_negative_numbers = true, value_parser = crate::args::count)]
-    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub exec: Execution,
     /// The runs' directory (default: the matrix's, reports/runs/matrix-<preset>).
     #[arg(long)]
     pub runs: Option<PathBuf>,
@@ -269,8 +265,7 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
     let code = matrix::matrix(MatrixArgs {
         select: select.clone(),
         shard: None,
-        jobs: args.jobs,
-        threads: args.threads,
+        exec: args.exec.clone(),
         out: Some(runs.clone()),
         force: false,
         interrupt_at_step: None,

@@ -85,12 +85,8 @@ pub struct MatrixArgs {
     /// of SLURM_ARRAY_TASK_COUNT.
     #[arg(long, value_parser = parse_shard, value_name = "K/N")]
     pub shard: Option<Shard>,
-    /// Cases run in parallel; with more than one, each run uses --threads (default 1).
-    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = crate::args::positive_int)]
-    pub jobs: usize,
-    /// Threads per run (0 = all cores). Default: 0 with --jobs 1, else 1.
-    #[arg(long, allow_negative_numbers = true, value_parser = crate::args::count)]
-    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub exec: Execution,
     /// Output directory (default: reports/runs/matrix-<preset>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -100,6 +96,17 @@ pub struct MatrixArgs {
     /// Test hook: every case acts as if SIGINT arrived during step K.
     #[arg(long, hide = true, value_name = "K")]
     pub interrupt_at_step: Option<u64>,
+}
+
+/// How the cases run (the matrix's and `converge`'s).
+#[derive(Args, Debug, Clone)]
+pub struct Execution {
+    /// Cases run in parallel; with more than one, each run uses --threads (default 1).
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = crate::args::positive_int)]
+    pub jobs: usize,
+    /// Threads per run (0 = all cores). Default: 0 with --jobs 1, else 1.
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::args::count)]
+    pub threads: Option<usize>,
 }
 
 /// Which cases: a preset, narrowed by the options.
@@ -491,7 +498,10 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
         .filter(|c| shard.is_none_or(|s| s.contains(&c.id())))
         .collect();
     let total = mine.len();
-    let threads = args.threads.unwrap_or(if args.jobs == 1 { 0 } else { 1 });
+    let threads = args
+        .exec
+        .threads
+        .unwrap_or(if args.exec.jobs == 1 { 0 } else { 1 });
     // one bar for the whole matrix on a terminal (the runs draw none), plain lines elsewhere
     let terminal = std::io::stderr().is_terminal();
     let bar = matrix_bar(terminal, total);
@@ -581,7 +591,7 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
             drop(lock);
         }
     };
-    let jobs = args.jobs.min(todo.len()).max(1);
+    let jobs = args.exec.jobs.min(todo.len()).max(1);
     if jobs == 1 {
         worker();
     } else {
