@@ -4,6 +4,7 @@ mod cases;
 mod checkpoint;
 mod converge;
 mod exact;
+mod figures;
 mod interrupt;
 mod matrix;
 mod measure;
@@ -71,6 +72,10 @@ enum Cmd {
         /// A run directory (what `run --out` wrote).
         dir: PathBuf,
     },
+    /// Render paper-style figures (PNG and SVG) from stored matrix runs: profiles against
+    /// exact solutions, convergence, density maps, growth and cloud-fraction curves, Pareto
+    /// fronts of error against cost, and the stability map.
+    Figures(figures::FiguresArgs),
     /// Print exact solutions as CSV on stdout.
     Exact {
         #[command(subcommand)]
@@ -343,6 +348,7 @@ fn main() -> ExitCode {
         Cmd::Matrix(args) => matrix::matrix(args),
         Cmd::Collect(args) => matrix::collect(args),
         Cmd::Converge(args) => converge::converge(args),
+        Cmd::Figures(args) => figures::figures_cmd(args),
         Cmd::Measure { dir } => measure::measure(&dir),
         Cmd::Exact { which } => exact::exact(which).map(|()| ExitCode::SUCCESS),
     };

@@ -1,0 +1,264 @@
+//! Quantities over time: the KH mode amplitude and the blob's cloud mass fraction, with the
+//! committed mesh references (`reference/mesh/`).
+
+use anyhow::Result;
+use plotters::style::RGBColor;
+use std::path::PathBuf;
+
+use super::canvas::{self, Axis, Entry};
+use super::colour::{self, Marker};
+use super::data::Run;
+use super::plot::{Plot, Series, Sheet};
+use super::{Ctx, Made};
+use crate::record::{self, workspace_root};
+
+/// The committed mesh records of a problem, by n: `reference/mesh/<problem>-fvm-n<N>.json`.
+fn mesh_references(problem: &str) -> Vec<(usize, PathBuf, Option<Run>)> {
+    let dir = workspace_root().join("reference/mesh");
+    let prefix = format!("{problem}-fvm-n");
+    let mut v: Vec<(usize, PathBuf, Option<Run>)> = std::fs::read_dir(&dir)
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter_map(|p| {
+            let name = p.file_name()?.to_str()?.to_string();
+            let n = name
+                .strip_prefix(&prefix)?
+                .strip_suffix(".json")?
+                .parse()
+                .ok()?;
+            let run = record::read_record(&p)
+                .ok()
+                .map(|rec| Run::from_record(dir.clone(), rec));
+            Some((n, p, run))
+        })
+        .collect();
+    v.sort_by_key(|x| x.0);
+    v
+}
+
+/// The run's look among time series: its method's colour; the matrix's own mesh grey.
+fn look(run: &Run) -> (RGBColor, Marker) {
+    if run.mesh() {
+        (colour::GREY, Marker::Cross)
+    } else {
+        colour::method_look(&run.label)
+    }
+}
+
+pub fn kh_mode(ctx: &Ctx) -> Result<Made> {
+    let runs = ctx.runs.of("kh");
+    if runs.is_empty() {
+        return Ok(Made::skipped("no runs for kh"));
+    }
+    let mut plot = Plot::new(
+        "",
+        Axis::lin(0.0, 1.0),
+        Axis::log(1e-3, 1.0),
+        "t (code units; tau_KH = 1.061)",
+        "mode amplitude M (code units of velocity)",
+    );
+    let mut all: Vec<f64> = Vec::new();
+    let mut t_max: f64 = 0.0;
+    let mut omega = None;
+    let mut notes = Vec::new();
+    for run in &runs {
+        let (c, m) = look(run);
+        let pts: Vec<(f64, f64)> = run
+            .series("mode_amplitude")
+            .unwrap_or(&[])
+            .iter()
+            .copied()
+            .filter(|p| p.1 > 0.0 && p.1.is_finite())
+            .collect();
+        if pts.is_empty() {
+            notes.push(format!("{}: no mode amplitude series", run.name()));
+            continue;
+        }
+        omega = omega.or(run.metric("omega_linear"));
+        all.extend(pts.iter().map(|p| p.1));
+        t_max = t_max.max(run.rec.spec.t_end);
+        let mut label = run.name();
+        if let Some(t) = run.failed_at() {
+            label += &format!(": failed at t = {t:.2}");
+        }
+        let mut s = Series::new(Entry::line(label, c, 2, run.mesh()), pts.clone());
+        if run.failed_at().is_some() {
+            s.entry.marker = Marker::Cross;
+        }
+        plot.series.push(s);
+        if run.failed_at().is_some() {
+            let mut end = Series::new(Entry::marker("", c, m), vec![*pts.last().unwrap()]);
+            end.hidden = true;
+            end.marker_size = 6;
+            plot.series.push(end);
+        }
+    }
+    let mut anchor = None;
+    for (n, path, run) in mesh_references("kh") {
+        let Some(run) = run else {
+            notes.push(format!("{} is not a readable record", path.display()));
+            continue;
+        };
+        let pts: Vec<(f64, f64)> = run
+            .series("mode_amplitude")
+            .unwrap_or(&[])
+            .iter()
+            .copied()
+            .filter(|p| p.1 > 0.0)
+            .collect();
+        omega = omega.or(run.metric("omega_linear"));
+        let t0 = run.metric("growth_fit_t0").unwrap_or(0.12);
+        if anchor.is_none() {
+            anchor = pts
+                .iter()
+                .min_by(|a, b| (a.0 - t0).abs().total_cmp(&(b.0 - t0).abs()))
+                .map(|&p| (p, n));
+        }
+        all.extend(pts.iter().map(|p| p.1));
+        t_max = t_max.max(run.rec.spec.t_end);
+        plot.series.push(Series::new(
+            Entry::line(
+                format!("fvm {n}^2 mesh (reference/mesh)"),
+                colour::BLACK,
+                3,
+                false,
+            ),
+            pts,
+        ));
+    }
+    let Some(y) = Axis::fit(all.iter().copied(), true, 0.05) else {
+        return Ok(Made::skipped("no mode amplitude series in the kh runs"));
+    };
+    plot.y = y;
+    plot.x = Axis::lin(0.0, t_max.max(0.1));
+    if let Some(omega) = omega {
+        // linear theory through the reference (else the first run) where its fit starts
+        let ((t0, a0), through) = match anchor {
+            Some((p, n)) => (p, format!("the {n}^2 mesh")),
+            None => {
+                let s = plot
+                    .series
+                    .first()
+                    .map(|s| s.points.clone())
+                    .unwrap_or_default();
+                let p = s
+                    .iter()
+                    .copied()
+                    .min_by(|a, b| (a.0 - 0.12).abs().total_cmp(&(b.0 - 0.12).abs()))
+                    .unwrap_or((0.0, 1e-2));
+                (p, "the first run".into())
+            }
+        };
+        let pts: Vec<(f64, f64)> = (0..=200)
+            .map(|k| {
+                let t = t_max * k as f64 / 200.0;
+                (t, a0 * (omega * (t - t0)).exp())
+            })
+            .filter(|p| p.1 <= 10.0 * y.hi)
+            .collect();
+        plot.series.push(Series::new(
+            Entry::line(
+                format!("linear theory exp(omega t), omega = {omega:.3}, through {through} at t = {t0:.2}"),
+                RGBColor(200, 0, 0),
+                2,
+                true,
+            ),
+            pts,
+        ));
+    }
+    plot.legend = Some((1.0, false));
+    if !notes.is_empty() {
+        plot.note = Some(notes.join("; "));
+    }
+    let fig = Sheet {
+        title: "Kelvin-Helmholtz instability: amplitude of the seeded mode (McNally et al. 2012)"
+            .into(),
+        size: (1000, 640),
+        cols: 1,
+        plots: vec![plot],
+        side: None,
+    };
+    Ok(Made::Files(canvas::render(&fig, &ctx.out, "kh-mode")?))
+}
+
+pub fn blob_fraction(ctx: &Ctx) -> Result<Made> {
+    let runs = ctx.runs.of("blob");
+    let refs = mesh_references("blob");
+    if runs.is_empty() {
+        return Ok(Made::skipped("no runs for blob"));
+    }
+    let default_tau = problems::blob::Blob::default().tau_kh();
+    let mut plot = Plot::new(
+        "",
+        Axis::lin(0.0, 4.0),
+        Axis::lin(0.0, 1.05),
+        "t / tau_KH",
+        "cloud mass fraction (rho > 0.64 rho_cl, T < 0.9 T_w)",
+    );
+    let mut t_max: f64 = 0.0;
+    for run in &runs {
+        let (c, m) = look(run);
+        let tau = run.metric("tau_kh").unwrap_or(default_tau);
+        let pts: Vec<(f64, f64)> = run
+            .series("cloud_fraction")
+            .unwrap_or(&[])
+            .iter()
+            .map(|&(t, f)| (t / tau, f))
+            .filter(|p| p.1.is_finite())
+            .collect();
+        t_max = t_max.max(run.rec.spec.t_end / tau);
+        let mut label = run.name();
+        if let Some(t) = run.failed_at() {
+            label += &format!(": failed at t / tau_KH = {:.2}", t / tau);
+        }
+        let last = pts.last().copied();
+        plot.series
+            .push(Series::new(Entry::line(label, c, 2, run.mesh()), pts));
+        if let (Some(p), true) = (last, run.failed_at().is_some()) {
+            let mut end = Series::new(Entry::marker("", c, Marker::Cross), vec![p]);
+            end.hidden = true;
+            end.marker_size = 7;
+            plot.series.push(end);
+        }
+        let _ = m;
+    }
+    for (k, (n, path, run)) in refs.iter().enumerate() {
+        let Some(run) = run else {
+            plot.note = Some(format!("{} is not a readable record", path.display()));
+            continue;
+        };
+        let tau = run.metric("tau_kh").unwrap_or(default_tau);
+        let pts: Vec<(f64, f64)> = run
+            .series("cloud_fraction")
+            .unwrap_or(&[])
+            .iter()
+            .map(|&(t, f)| (t / tau, f))
+            .collect();
+        t_max = t_max.max(run.rec.spec.t_end / tau);
+        let cells = format!("{} x {} x {}", 10 * n, 10 * n, 30 * n);
+        plot.series.push(Series::new(
+            Entry::line(
+                format!("fvm n={n} mesh, {cells} (reference/mesh)"),
+                colour::BLACK,
+                3,
+                k % 2 == 1,
+            ),
+            pts,
+        ));
+    }
+    plot.x = Axis::lin(0.0, t_max.max(0.5));
+    plot.legend = Some((1.0, true));
+    let fig = Sheet {
+        title: "Blob test (Agertz et al. 2007): cloud mass fraction against time".into(),
+        size: (1000, 620),
+        cols: 1,
+        plots: vec![plot],
+        side: None,
+    };
+    Ok(Made::Files(canvas::render(
+        &fig,
+        &ctx.out,
+        "blob-fraction",
+    )?))
+}
