@@ -1,7 +1,7 @@
 //! Convergence against exact solutions: Sod (first order in L1 through the discontinuities)
 //! and an advected density sine (second order where the flow is smooth).
 
-mod common;
+use crate::common;
 
 use std::f64::consts::PI;
 

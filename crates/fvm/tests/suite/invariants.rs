@@ -1,6 +1,6 @@
 //! Uniform flow, conservation, thread-count independence, failure reports.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::PI;
 use std::ops::ControlFlow;

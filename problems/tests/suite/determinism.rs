@@ -1,6 +1,6 @@
 //! The same problem run with 1 and 2 threads gives bit-identical snapshots, for every scheme.
 
-mod common;
+use crate::common;
 
 use problems::Problem;
 use problems::blob::Blob;

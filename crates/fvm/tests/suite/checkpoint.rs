@@ -1,7 +1,7 @@
 //! A run interrupted by `state` and continued by `restore` into a fresh mesh is the
 //! uninterrupted run, bit for bit.
 
-mod common;
+use crate::common;
 
 use std::ops::ControlFlow;
 

@@ -1,7 +1,7 @@
 //! The 2D Gresho and Kelvin-Helmholtz set-ups turned by 90 degrees give the same cells and the
 //! same metrics to round-off: the unsplit scheme treats the axes alike.
 
-mod common;
+use crate::common;
 
 use common::advance;
 use fvm::{Config, Mesh, Snapshot, Vector};

@@ -1,0 +1,5 @@
+//! All integration tests of this crate in one binary: one link of the solver's generic code
+//! instead of one per file, which is most of the CI's build time.
+
+mod conservation;
+mod ia;
