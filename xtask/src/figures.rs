@@ -83,6 +83,9 @@ impl Made {
 
 type Make = fn(&Ctx) -> Result<Made>;
 
+/// A figure's name and its maker.
+type Named = (String, Box<dyn Fn(&Ctx) -> Result<Made>>);
+
 /// The single figures, in the order they are made.
 fn singles() -> Vec<(&'static str, Make)> {
     vec![
@@ -100,8 +103,8 @@ fn singles() -> Vec<(&'static str, Make)> {
 }
 
 /// Every figure name for these runs, in order, with its maker.
-fn figures(ctx: &Ctx) -> Vec<(String, Box<dyn Fn(&Ctx) -> Result<Made>>)> {
-    let mut v: Vec<(String, Box<dyn Fn(&Ctx) -> Result<Made>>)> = Vec::new();
+fn figures(ctx: &Ctx) -> Vec<Named> {
+    let mut v: Vec<Named> = Vec::new();
     for (name, f) in singles() {
         v.push((name.to_string(), Box::new(f)));
     }

@@ -226,7 +226,7 @@ impl Axis {
 
 /// A tick label: short, without float noise.
 pub fn tick(v: f64) -> String {
-    if v == 0.0 {
+    if v.abs() < 1e-12 {
         return "0".into();
     }
     let a = v.abs();
@@ -283,19 +283,57 @@ pub struct Frame<DB: DrawingBackend> {
     pub y: Axis,
 }
 
+/// Tick values of a log axis: powers of ten, with 2 and 5 times them when the axis spans
+/// less than two decades, and every multiple 1 .. 9 when that still gives fewer than two.
+/// (plotters labels only powers of ten, and none on an axis between two of them.)
+pub fn log_ticks(axis: &Axis) -> Vec<f64> {
+    let (lo, hi) = (axis.lo.min(axis.hi), axis.hi.max(axis.lo));
+    if !(lo > 0.0 && hi.is_finite()) {
+        return Vec::new();
+    }
+    let decades = (hi / lo).log10();
+    let sets: [&[f64]; 3] = [
+        &[1.0],
+        &[1.0, 2.0, 5.0],
+        &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0],
+    ];
+    let start = if decades >= 2.0 { 0 } else { 1 };
+    let mut out = Vec::new();
+    for m in &sets[start..] {
+        out.clear();
+        let e0 = lo.log10().floor() as i32;
+        let e1 = hi.log10().ceil() as i32;
+        for e in e0..=e1 {
+            for &k in m.iter() {
+                let v = k * 10f64.powi(e);
+                if v >= lo * (1.0 - 1e-9) && v <= hi * (1.0 + 1e-9) {
+                    out.push(v);
+                }
+            }
+        }
+        if out.len() >= 2 {
+            break;
+        }
+    }
+    out
+}
+
 macro_rules! mesh {
     ($chart:expr, $a:expr) => {{
-        let fmt = |v: &f64| tick(*v);
+        // log axes get their labels and grid lines from `log_axis` below
+        let fx = |v: &f64| if $a.x.log { String::new() } else { tick(*v) };
+        let fy = |v: &f64| if $a.y.log { String::new() } else { tick(*v) };
         let mut m = $chart.configure_mesh();
         m.x_desc($a.xlabel)
             .y_desc($a.ylabel)
             .label_style(font($a.text - 1.0))
             .axis_desc_style(font($a.text))
-            .x_label_formatter(&fmt)
-            .y_label_formatter(&fmt)
+            .x_label_formatter(&fx)
+            .y_label_formatter(&fy)
             .x_labels(6)
             .y_labels(6)
-            .light_line_style(RGBColor(240, 240, 240))
+            .max_light_lines(4)
+            .light_line_style(RGBColor(243, 243, 243))
             .bold_line_style(RGBColor(222, 222, 222));
         if !$a.grid {
             m.disable_mesh();
@@ -342,13 +380,62 @@ pub fn axes<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, a: &Axes) -> Resu
             mesh!(c, a)
         }
     };
-    Ok(Frame {
+    let f = Frame {
         area: pa,
         w: f64::from(xr.end - xr.start),
         h: f64::from(yr.end - yr.start),
         x,
         y,
-    })
+    };
+    let label = font(a.text - 1.0);
+    if x.log {
+        let style = label.pos(Pos::new(HPos::Center, VPos::Top));
+        for t in log_ticks(&x) {
+            let Some((px, _)) = f.px(t, y.lo.max(f64::MIN_POSITIVE)).or(f.px(t, 1.0)) else {
+                continue;
+            };
+            let px = px.round() as i32;
+            if a.grid {
+                f.area
+                    .draw(&PathElement::new(
+                        vec![(px, 0), (px, f.h as i32)],
+                        RGBColor(222, 222, 222),
+                    ))
+                    .drawn()?;
+            }
+            f.area
+                .draw(&PathElement::new(
+                    vec![(px, f.h as i32), (px, f.h as i32 + 5)],
+                    colour::BLACK,
+                ))
+                .drawn()?;
+            f.area
+                .draw_text(&tick(t), &style, (px, f.h as i32 + 7))
+                .drawn()?;
+        }
+    }
+    if y.log {
+        let style = label.pos(Pos::new(HPos::Right, VPos::Center));
+        for t in log_ticks(&y) {
+            let Some((_, py)) = f.px(x.lo.max(f64::MIN_POSITIVE), t).or(f.px(1.0, t)) else {
+                continue;
+            };
+            let py = py.round() as i32;
+            if a.grid {
+                f.area
+                    .draw(&PathElement::new(
+                        vec![(0, py), (f.w as i32, py)],
+                        RGBColor(222, 222, 222),
+                    ))
+                    .drawn()?;
+            }
+            f.area
+                .draw(&PathElement::new(vec![(-5, py), (0, py)], colour::BLACK))
+                .drawn()?;
+            f.area.draw_text(&tick(t), &style, (-7, py)).drawn()?;
+        }
+    }
+    Ok(f)
 }
 
 /// Clip the segment p-q to [0, w] x [0, h] (Liang-Barsky).
@@ -369,12 +456,10 @@ fn clip(p: (f64, f64), q: (f64, f64), w: f64, h: f64) -> Option<((f64, f64), (f6
             }
         }
     }
-    (t0 <= t1).then(|| {
-        (
-            (p.0 + t0 * dx, p.1 + t0 * dy),
-            (p.0 + t1 * dx, p.1 + t1 * dy),
-        )
-    })
+    (t0 <= t1).then_some((
+        (p.0 + t0 * dx, p.1 + t0 * dy),
+        (p.0 + t1 * dx, p.1 + t1 * dy),
+    ))
 }
 
 impl<DB: DrawingBackend> Frame<DB> {
@@ -384,10 +469,6 @@ impl<DB: DrawingBackend> Frame<DB> {
         (xr.start, yr.start, xr.end, yr.end)
     }
 
-    pub fn size(&self) -> (f64, f64) {
-        (self.w, self.h)
-    }
-
     /// A data point in the panel's pixels (None off a log axis' domain).
     pub fn px(&self, x: f64, y: f64) -> Option<(f64, f64)> {
         Some((self.x.frac(x)? * self.w, (1.0 - self.y.frac(y)?) * self.h))
@@ -395,6 +476,16 @@ impl<DB: DrawingBackend> Frame<DB> {
 
     fn inside(&self, p: (f64, f64)) -> bool {
         p.0 >= -0.5 && p.0 <= self.w + 0.5 && p.1 >= -0.5 && p.1 <= self.h + 0.5
+    }
+
+    /// Fill the whole panel.
+    pub fn fill(&self, c: [u8; 3]) -> Result<()> {
+        self.area
+            .draw(&Rectangle::new(
+                [(0, 0), (self.w as i32, self.h as i32)],
+                RGBColor(c[0], c[1], c[2]).filled(),
+            ))
+            .drawn()
     }
 
     /// A polyline through the data points, clipped to the panel; breaks at points that are
@@ -604,7 +695,29 @@ pub fn marker<DB: DrawingBackend>(
     }
 }
 
-/// A vertical colour bar for viridis on [lo, hi] with the quantity's name.
+/// Round tick positions covering [lo, hi]: about `count` of them at 1, 2 or 5 times a power
+/// of ten.
+pub fn nice_ticks(lo: f64, hi: f64, count: usize) -> Vec<f64> {
+    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater)
+        || !lo.is_finite()
+        || !hi.is_finite()
+    {
+        return vec![lo];
+    }
+    let raw = (hi - lo) / count.max(1) as f64;
+    let p = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * p)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * p);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    (first..=last).map(|k| k as f64 * step).collect()
+}
+
+/// A vertical colour bar for viridis on [lo, hi] in `area`: the bar, ticks and their labels
+/// on its right, and the quantity's name beside them.
 pub fn colour_bar<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     lo: f64,
@@ -612,17 +725,42 @@ pub fn colour_bar<DB: DrawingBackend>(
     label: &str,
     rasters: &mut Vec<Raster>,
 ) -> Result<()> {
-    let mut a = Axes::new("", Axis::lin(0.0, 1.0), Axis::lin(lo, hi), "", label);
-    a.grid = false;
-    a.bottom = 8;
-    a.left = 70;
-    let f = axes(area, &a)?;
+    let (w, h) = area.dim_in_pixel();
+    let (bx0, bx1) = (10, 32);
+    let (by0, by1) = (10, h as i32 - 10);
+    let (ax, ay) = area.get_base_pixel();
     let steps = 256;
-    let mut grid = Grid::new(1, steps, (0.0, 1.0), (lo, hi));
-    for (j, v) in grid.v.iter_mut().enumerate() {
-        *v = (j as f64 + 0.5) / steps as f64;
+    let mut rgb = Vec::with_capacity(steps * 3);
+    for r in 0..steps {
+        rgb.extend_from_slice(&colour::viridis(1.0 - (r as f64 + 0.5) / steps as f64));
     }
-    rasters.push(Raster::of(&f, &grid, colour::viridis));
+    rasters.push(Raster {
+        rect: (ax + bx0, ay + by0, ax + bx1, ay + by1),
+        w: 1,
+        h: steps,
+        rgb,
+    });
+    area.draw(&Rectangle::new(
+        [(bx0, by0), (bx1, by1)],
+        colour::BLACK.stroke_width(1),
+    ))
+    .drawn()?;
+    let style = font(12.0).pos(Pos::new(HPos::Left, VPos::Center));
+    let span = (hi - lo).max(1e-300);
+    for t in nice_ticks(lo, hi, 5) {
+        let y = by1 - ((t - lo) / span * f64::from(by1 - by0)).round() as i32;
+        area.draw(&PathElement::new(
+            vec![(bx1, y), (bx1 + 5, y)],
+            colour::BLACK,
+        ))
+        .drawn()?;
+        area.draw_text(&tick(t), &style, (bx1 + 8, y)).drawn()?;
+    }
+    let name = font(13.0)
+        .transform(FontTransform::Rotate270)
+        .pos(Pos::new(HPos::Center, VPos::Center));
+    area.draw_text(label, &name, (w as i32 - 14, (by0 + by1) / 2))
+        .drawn()?;
     Ok(())
 }
 
@@ -655,6 +793,30 @@ mod tests {
         assert_eq!(tick(0.0), "0");
         assert_eq!(tick(-0.25), "-0.25");
         assert_eq!(tick(25000.0), "2.5e4");
+        assert_eq!(tick(-5.551115123125783e-17), "0");
+    }
+
+    #[test]
+    fn log_ticks_suit_the_span() {
+        let close = |a: &[f64], b: &[f64]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x / y - 1.0).abs() < 1e-12)
+        };
+        let t = log_ticks(&Axis::log(0.003, 0.04));
+        assert!(close(&t, &[0.005, 0.01, 0.02]), "{t:?}");
+        let t = log_ticks(&Axis::log(1e-5, 10.0));
+        assert!(
+            close(&t, &[1e-5, 1e-4, 1e-3, 1e-2, 0.1, 1.0, 10.0]),
+            "{t:?}"
+        );
+        // between two round values: every multiple
+        let t = log_ticks(&Axis::log(190.0, 420.0));
+        assert!(close(&t, &[200.0, 300.0, 400.0]), "{t:?}");
+    }
+
+    #[test]
+    fn nice_ticks_are_round() {
+        assert_eq!(nice_ticks(0.93, 4.4, 5), vec![1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(nice_ticks(-0.1, 0.1, 4), vec![-0.1, -0.05, 0.0, 0.05, 0.1]);
     }
 
     #[test]

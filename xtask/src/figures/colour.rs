@@ -33,7 +33,28 @@ pub const NO_DATA: [u8; 3] = [215, 215, 215];
 
 pub const BLACK: RGBColor = RGBColor(0, 0, 0);
 pub const GREY: RGBColor = RGBColor(120, 120, 120);
-pub const LIGHT_GREY: RGBColor = RGBColor(225, 225, 225);
+/// The mesh (fvm) among methods.
+pub const MESH: RGBColor = RGBColor(90, 90, 90);
+
+/// Ten distinct colours for panels with a few methods each (where a method's colour need not
+/// say its scheme).
+pub const CATEGORICAL: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+    RGBColor(127, 127, 127),
+];
+
+/// The k-th categorical colour (repeating after ten).
+pub fn categorical(k: usize) -> RGBColor {
+    CATEGORICAL[k % CATEGORICAL.len()]
+}
 
 /// `c` blended onto white with opacity `a`.
 pub fn pale(c: RGBColor, a: f64) -> RGBColor {
@@ -92,7 +113,7 @@ pub fn method_look(label: &str) -> (RGBColor, Marker) {
         "ssph" => RGBColor(31, 119, 180),
         "disph" => RGBColor(255, 127, 14),
         "gsph" => limiter_colour(limiter),
-        "fvm" => BLACK,
+        "fvm" => MESH,
         _ => GREY,
     };
     let marker = match (scheme, gradient) {
@@ -134,7 +155,7 @@ mod tests {
         );
         assert_eq!(method_look("gsph-i-ia-van-leer").1, Marker::Square);
         assert_eq!(method_look("ssph-j-ia").1, Marker::Triangle);
-        assert_eq!(method_look("fvm"), (BLACK, Marker::Cross));
+        assert_eq!(method_look("fvm"), (MESH, Marker::Cross));
         assert_eq!(method_look("gsph-std-none").0, limiter_colour("none"));
     }
 }

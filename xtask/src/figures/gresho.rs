@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use std::collections::BTreeSet;
 
 use super::canvas::{self, Axis, Entry};
-use super::colour::{self, Marker};
+use super::colour;
 use super::data::Run;
 use super::field::binned_means;
 use super::plot::{Plot, Series, Sheet};
@@ -84,13 +84,11 @@ pub fn gresho_vphi(ctx: &Ctx) -> Result<Made> {
             Entry::line("exact", colour::BLACK, 2, false),
             exact.clone(),
         ));
-        if let Some(m) = mesh {
-            if let Ok(pts) = vphi_profile(m) {
-                p.series.push(Series::new(
-                    Entry::line(format!("fvm (mesh {n}^2)"), colour::GREY, 2, true),
-                    pts,
-                ));
-            }
+        if let Some(Ok(pts)) = mesh.map(|m| vphi_profile(m)) {
+            p.series.push(Series::new(
+                Entry::line(format!("fvm (mesh {n}^2)"), colour::GREY, 2, true),
+                pts,
+            ));
         }
         let mut any = false;
         for (label, c) in members {

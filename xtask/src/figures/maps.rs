@@ -84,19 +84,24 @@ impl Figure for Maps {
             a.bottom = BOTTOM;
             a.text = TEXT;
             let f = canvas::axes(&area, &a)?;
-            rasters.push(Raster::of(&f, &p.grid, |v| {
-                if v.is_finite() {
-                    colour::viridis((v - lo) / span)
-                } else {
-                    colour::NO_DATA
-                }
-            }));
+            if p.grid.range().is_some() {
+                rasters.push(Raster::of(&f, &p.grid, |v| {
+                    if v.is_finite() {
+                        colour::viridis((v - lo) / span)
+                    } else {
+                        colour::NO_DATA
+                    }
+                }));
+            } else {
+                // nothing to map: a grey panel (drawn now, so the note stays on top)
+                f.fill(colour::NO_DATA)?;
+            }
             if let Some(n) = &p.note {
                 f.note(0.5, 0.5, n, 13.0, Pos::new(HPos::Center, VPos::Center))?;
             }
         }
-        let (bw, bh) = bar.dim_in_pixel();
-        let bar = bar.margin(bh / 8, bh / 8, 0, bw.saturating_sub(BAR - 10).min(bw));
+        let (_, bh) = bar.dim_in_pixel();
+        let bar = bar.margin(bh / 8, bh / 8, 10, 0);
         canvas::colour_bar(&bar, *lo, *hi, label, rasters)
     }
 }
@@ -130,15 +135,27 @@ fn density_2d(
     Ok(g)
 }
 
-/// The colour bar's range over every panel.
-fn range(panels: &[MapPanel]) -> (f64, f64) {
-    let mut r: Option<(f64, f64)> = None;
-    for p in panels {
-        if let Some((a, b)) = p.grid.range() {
-            r = Some(r.map_or((a, b), |(x, y)| (x.min(a), y.max(b))));
-        }
+/// The colour bar's range over every panel: from the `tail` quantile of all pixel values
+/// to the 1 - `tail` one (0: the full range; a small tail keeps a few extreme pixels, such
+/// as a near-empty wake in a 3D slice, from washing out the rest; values beyond it take the
+/// end colours).
+fn range(panels: &[MapPanel], tail: f64) -> (f64, f64) {
+    let mut v: Vec<f64> = panels
+        .iter()
+        .flat_map(|p| p.grid.v.iter().copied())
+        .filter(|v| v.is_finite())
+        .collect();
+    if v.is_empty() {
+        return (0.0, 1.0);
     }
-    r.unwrap_or((0.0, 1.0))
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    let (lo, hi) = (at(tail), at(1.0 - tail));
+    if hi > lo {
+        (lo, hi)
+    } else {
+        (lo - 0.5, lo + 0.5)
+    }
 }
 
 fn empty(nx: usize, ny: usize, x: (f64, f64), y: (f64, f64)) -> Grid {
@@ -184,7 +201,7 @@ pub fn square_maps(ctx: &Ctx) -> Result<Made> {
         _ => 4,
     };
     let rows = panels.len().div_ceil(cols) as u32;
-    let (lo, hi) = range(&panels);
+    let (lo, hi) = range(&panels, 0.0);
     let fig = Maps {
         title: format!(
             "Hydrostatic square (Saitoh & Makino 2013) at t = 2, n = {n}: density, SPH \
@@ -210,10 +227,10 @@ pub fn kh_maps(ctx: &Ctx) -> Result<Made> {
     // per run at its largest n: the outputs nearest 1 and 2 tau_KH, else its last two
     let mut chosen: Vec<&Run> = Vec::new();
     for r in &runs {
-        if !chosen.iter().any(|c| c.label == r.label) {
-            if let Some(best) = ctx.runs.best("kh", &r.label) {
-                chosen.push(best);
-            }
+        if !chosen.iter().any(|c| c.label == r.label)
+            && let Some(best) = ctx.runs.best("kh", &r.label)
+        {
+            chosen.push(best);
         }
     }
     let mut panels = Vec::new();
@@ -251,7 +268,7 @@ pub fn kh_maps(ctx: &Ctx) -> Result<Made> {
     }
     let cols = if panels.len() >= 4 { 4 } else { panels.len() };
     let rows = panels.len().div_ceil(cols) as u32;
-    let (lo, hi) = range(&panels);
+    let (lo, hi) = range(&panels, 0.0);
     let fig = Maps {
         title: "Kelvin-Helmholtz instability: density near 1 and 2 tau_KH (SPH interpolant; mesh \
                 cells as they are)"
@@ -287,10 +304,10 @@ pub fn blob_slices(ctx: &Ctx) -> Result<Made> {
     let targets = [0.5, 1.0, 2.0];
     let mut chosen: Vec<&Run> = Vec::new();
     for r in &runs {
-        if !chosen.iter().any(|c| c.label == r.label) {
-            if let Some(best) = ctx.runs.best("blob", &r.label) {
-                chosen.push(best);
-            }
+        if !chosen.iter().any(|c| c.label == r.label)
+            && let Some(best) = ctx.runs.best("blob", &r.label)
+        {
+            chosen.push(best);
         }
     }
     let mut panels = Vec::new();
@@ -337,20 +354,20 @@ pub fn blob_slices(ctx: &Ctx) -> Result<Made> {
             });
         }
     }
-    let (lo, hi) = range(&panels);
+    let (lo, hi) = range(&panels, 0.002);
     let cols = targets.len();
     let rows = panels.len().div_ceil(cols) as u32;
     let fig = Maps {
         title: format!(
             "Blob test: density in the plane x = {} through the cloud's axis (wind along +z; \
-             SPH: the 3D kernel in the plane)",
+             SPH: the 3D kernel in the plane; colours span 0.2-99.8 % of the pixels)",
             centre[0]
         ),
         size: (BAR + 420 * cols as u32, 40 + 190 * rows),
         cols,
         panels,
         xlabel: "z (code units, R_cl = 1)".into(),
-        ylabel: "y".into(),
+        ylabel: "y (code units)".into(),
         bar: (lo, hi, "log10 rho (code units)".into()),
     };
     Ok(Made::Files(canvas::render(&fig, &ctx.out, "blob-slices")?))

@@ -41,8 +41,11 @@ fn reference(file: &str, metric: &str) -> Option<f64> {
     rec.metrics.get(metric).copied().filter(|v| v.is_finite())
 }
 
+/// A run's error, where it has one.
+type ErrorFn = Box<dyn Fn(&Run) -> Option<f64>>;
+
 /// (the error of a run, the axis name), or why there is none.
-fn measure(problem: &str) -> Result<(Box<dyn Fn(&Run) -> Option<f64>>, String), String> {
+fn measure(problem: &str) -> Result<(ErrorFn, String), String> {
     match error_of(problem) {
         Error::Metric(m) => Ok((
             Box::new(move |r: &Run| r.metric(m)),
@@ -141,7 +144,32 @@ pub fn pareto(ctx: &Ctx, problem: &str) -> Result<Made> {
             side.push(Entry::marker(r.label.clone(), c, m));
         }
     }
-    for &i in &front {
+    let mut labelled: Vec<usize> = front.clone();
+    // where the mesh is on the front, also the particle methods' own front
+    if front.iter().any(|&i| who[i].mesh()) {
+        let sph: Vec<usize> = (0..points.len()).filter(|&i| !who[i].mesh()).collect();
+        let sub: Vec<(f64, f64)> = sph.iter().map(|&i| points[i]).collect();
+        let sph_front: Vec<usize> = pareto_front(&sub).into_iter().map(|k| sph[k]).collect();
+        if !sph_front.is_empty() {
+            let e = Entry::line(
+                "Pareto front of the particle methods",
+                colour::pale(colour::BLACK, 0.45),
+                2,
+                true,
+            );
+            side.insert(1, e.clone());
+            plot.series.insert(
+                1,
+                Series::new(e, sph_front.iter().map(|&i| points[i]).collect()),
+            );
+            for i in sph_front {
+                if !labelled.contains(&i) {
+                    labelled.push(i);
+                }
+            }
+        }
+    }
+    for &i in &labelled {
         plot.labels.push((points[i].0, points[i].1, name(who[i])));
     }
     if !left_out.is_empty() {
@@ -159,10 +187,10 @@ pub fn pareto(ctx: &Ctx, problem: &str) -> Result<Made> {
             "{problem}: error against cost for every finished run; the Pareto front's runs are \
              labelled"
         ),
-        size: (1150, 640),
+        size: (1200, 640),
         cols: 1,
         plots: vec![plot],
-        side: Some((250, side)),
+        side: Some((290, side)),
     };
     Ok(Made::Files(canvas::render(
         &fig,

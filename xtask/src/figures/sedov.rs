@@ -67,18 +67,30 @@ pub fn sedov_profiles(ctx: &Ctx) -> Result<Made> {
     }
     let exact = exact.context("no exact/ profile in the sedov runs")?;
     let r_max = 0.5;
+    // bins about half a lattice spacing wide at low n (emptier bins would alternate), at
+    // most 60
+    let bins = (2 * n).clamp(10, 60);
     let mut plots = Vec::new();
     for (k, (q, label, log)) in quantities.iter().enumerate() {
         let mut e = exact.pairs("r", q)?;
-        if let Some(&last) = e.last() {
-            if last.0 < r_max {
-                e.push((r_max, last.1));
-            }
+        if let Some(&last) = e.last()
+            && last.0 < r_max
+        {
+            e.push((r_max, last.1));
         }
-        let mut values: Vec<f64> = e.iter().map(|p| p.1).collect();
+        // the axis holds the runs (the exact u diverges at the centre, where rho -> 0)
+        let mut values: Vec<f64> = if *log {
+            Vec::new()
+        } else {
+            e.iter().map(|p| p.1).collect()
+        };
         let mut series = Vec::new();
-        for (run, rows) in &data {
-            let (c, m) = colour::method_look(&run.label);
+        for (j, (run, rows)) in data.iter().enumerate() {
+            let c = if run.mesh() {
+                colour::MESH
+            } else {
+                colour::categorical(j)
+            };
             let stride = rows.len().div_ceil(POINTS).max(1);
             let pts: Vec<(f64, f64)> = rows
                 .iter()
@@ -87,13 +99,13 @@ pub fn sedov_profiles(ctx: &Ctx) -> Result<Made> {
                 .collect();
             let r: Vec<f64> = rows.iter().map(|r| r[0]).collect();
             let v: Vec<f64> = rows.iter().map(|r| r[k + 1]).collect();
-            let bins = binned_means(&r, &v, 0.0, r_max, 60);
+            let bins = binned_means(&r, &v, 0.0, r_max, bins);
             values.extend(bins.iter().map(|b| b.1));
-            let mut dots = Series::new(Entry::marker("", colour::pale(c, 0.35), Marker::Dot), pts);
+            values.extend(pts.iter().map(|p| p.1));
+            let mut dots = Series::new(Entry::marker("", colour::pale(c, 0.5), Marker::Dot), pts);
             dots.hidden = true;
-            dots.marker_size = 2;
+            dots.marker_size = 3;
             series.push(dots);
-            let _ = m;
             series.push(Series::new(
                 Entry::line(run.label.clone(), c, 2, run.mesh()),
                 bins,
@@ -133,7 +145,7 @@ pub fn sedov_profiles(ctx: &Ctx) -> Result<Made> {
     let fig = Sheet {
         title: format!(
             "Sedov-Taylor blast at t = {t}, {n}^3 particles: points are particles (at most \
-             {POINTS} per run), lines their means in 60 radial bins"
+             {POINTS} per run), lines their means in {bins} radial bins"
         ),
         size: (1350, 520),
         cols: 3,

@@ -37,13 +37,22 @@ fn mesh_references(problem: &str) -> Vec<(usize, PathBuf, Option<Run>)> {
     v
 }
 
-/// The run's look among time series: its method's colour; the matrix's own mesh grey.
-fn look(run: &Run) -> (RGBColor, Marker) {
+/// The k-th run's colour among time series: distinct per run; the matrix's own mesh grey.
+fn look(k: usize, run: &Run) -> RGBColor {
     if run.mesh() {
-        (colour::GREY, Marker::Cross)
+        colour::GREY
     } else {
-        colour::method_look(&run.label)
+        colour::categorical(k)
     }
+}
+
+/// The legend entries of a plot's shown series.
+fn entries(p: &Plot) -> Vec<Entry> {
+    p.series
+        .iter()
+        .filter(|s| !s.hidden)
+        .map(|s| s.entry.clone())
+        .collect()
 }
 
 pub fn kh_mode(ctx: &Ctx) -> Result<Made> {
@@ -62,8 +71,8 @@ pub fn kh_mode(ctx: &Ctx) -> Result<Made> {
     let mut t_max: f64 = 0.0;
     let mut omega = None;
     let mut notes = Vec::new();
-    for run in &runs {
-        let (c, m) = look(run);
+    for (k, run) in runs.iter().enumerate() {
+        let c = look(k, run);
         let pts: Vec<(f64, f64)> = run
             .series("mode_amplitude")
             .unwrap_or(&[])
@@ -88,13 +97,17 @@ pub fn kh_mode(ctx: &Ctx) -> Result<Made> {
         }
         plot.series.push(s);
         if run.failed_at().is_some() {
-            let mut end = Series::new(Entry::marker("", c, m), vec![*pts.last().unwrap()]);
+            let mut end = Series::new(
+                Entry::marker("", c, Marker::Cross),
+                vec![*pts.last().unwrap()],
+            );
             end.hidden = true;
             end.marker_size = 6;
             plot.series.push(end);
         }
     }
     let mut anchor = None;
+    let mut through_note = None;
     for (n, path, run) in mesh_references("kh") {
         let Some(run) = run else {
             notes.push(format!("{} is not a readable record", path.display()));
@@ -159,25 +172,29 @@ pub fn kh_mode(ctx: &Ctx) -> Result<Made> {
             .collect();
         plot.series.push(Series::new(
             Entry::line(
-                format!("linear theory exp(omega t), omega = {omega:.3}, through {through} at t = {t0:.2}"),
+                format!("linear theory exp(omega t), omega = {omega:.3}"),
                 RGBColor(200, 0, 0),
                 2,
                 true,
             ),
             pts,
         ));
+        through_note = Some(format!("    (through {through} at t = {t0:.2})"));
     }
-    plot.legend = Some((1.0, false));
     if !notes.is_empty() {
         plot.note = Some(notes.join("; "));
+    }
+    let mut side = entries(&plot);
+    if let Some(t) = through_note {
+        side.push(Entry::line(t, colour::BLACK, 0, false));
     }
     let fig = Sheet {
         title: "Kelvin-Helmholtz instability: amplitude of the seeded mode (McNally et al. 2012)"
             .into(),
-        size: (1000, 640),
+        size: (1200, 620),
         cols: 1,
         plots: vec![plot],
-        side: None,
+        side: Some((400, side)),
     };
     Ok(Made::Files(canvas::render(&fig, &ctx.out, "kh-mode")?))
 }
@@ -197,8 +214,8 @@ pub fn blob_fraction(ctx: &Ctx) -> Result<Made> {
         "cloud mass fraction (rho > 0.64 rho_cl, T < 0.9 T_w)",
     );
     let mut t_max: f64 = 0.0;
-    for run in &runs {
-        let (c, m) = look(run);
+    for (k, run) in runs.iter().enumerate() {
+        let c = look(k, run);
         let tau = run.metric("tau_kh").unwrap_or(default_tau);
         let pts: Vec<(f64, f64)> = run
             .series("cloud_fraction")
@@ -221,7 +238,6 @@ pub fn blob_fraction(ctx: &Ctx) -> Result<Made> {
             end.marker_size = 7;
             plot.series.push(end);
         }
-        let _ = m;
     }
     for (k, (n, path, run)) in refs.iter().enumerate() {
         let Some(run) = run else {
@@ -248,13 +264,13 @@ pub fn blob_fraction(ctx: &Ctx) -> Result<Made> {
         ));
     }
     plot.x = Axis::lin(0.0, t_max.max(0.5));
-    plot.legend = Some((1.0, true));
+    let side = entries(&plot);
     let fig = Sheet {
         title: "Blob test (Agertz et al. 2007): cloud mass fraction against time".into(),
-        size: (1000, 620),
+        size: (1200, 600),
         cols: 1,
         plots: vec![plot],
-        side: None,
+        side: Some((400, side)),
     };
     Ok(Made::Files(canvas::render(
         &fig,

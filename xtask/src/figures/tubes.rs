@@ -60,12 +60,11 @@ pub fn curve(run: &Run, label: &str, colour: RGBColor, column: &str) -> Curve {
 /// The exact profile of a run at its end: its exact/ file, else the problem's exact().
 pub fn exact_profile(run: &Run, x: &str, column: &str) -> Option<Vec<(f64, f64)>> {
     let t = run.rec.spec.t_end;
-    if let Some(path) = run.final_snapshot().and_then(|(_, p)| run.exact_for(&p)) {
-        if let Ok(t) = Table::read(&path) {
-            if let Ok(p) = t.pairs(x, column) {
-                return Some(p);
-            }
-        }
+    if let Some(path) = run.final_snapshot().and_then(|(_, p)| run.exact_for(&p))
+        && let Ok(t) = Table::read(&path)
+        && let Ok(p) = t.pairs(x, column)
+    {
+        return Some(p);
     }
     let p = problems::lookup(run.problem()).ok()?;
     let prof = problems::with_problem!(&p, p => p.exact(t, 2000))?;
