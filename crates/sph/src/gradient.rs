@@ -208,15 +208,25 @@ pub fn moments<K: Kernel, const D: usize>(
             out.kappa = f64::INFINITY;
         }
     }
-    // kernel operator, difference form: grad f_i = (1/rho_i) sum_j m_j (f_j - f_i) grad_i W_ij
-    // (grad v as in `kernel_grad_v`, bit for bit);
-    // no test on r < h (a random branch): beyond the support the terms are exact zeros
+    // kernel operator (docs/methods.md, MUSCL gradients): grad v in difference form (as in
+    // `kernel_grad_v`, bit for bit); grad rho = sum_j m_j grad_i W_ij, the derivative of the
+    // summation density; grad P = (gamma - 1)(u grad rho + rho grad u)
+    //   = (P_i / rho_i) grad rho + sum_j m_j (P_j / rho_j - P_i / rho_i) grad_i W_ij.
+    // The difference form for rho and P weights neighbour j by rho_j / rho_i and overestimates
+    // the slopes where the density falls steeply (the 123 problem's centre): the limited states
+    // of a separating pair then cross and its Riemann problem turns compressive.
+    // No test on r < h (a random branch): beyond the support the terms are exact zeros.
+    let pr_i = p_i / rho_i;
+    let mut grad_pr = Vector::<D>::zeros();
     for n in near.iter().filter(|n| n.r > 0.0) {
         let j = n.j as usize;
-        let g = n.dx * (m[j] / rho_i * kernel.dw_dr::<D>(n.r, h) / n.r);
-        out.grad_rho += g * (rho[j] - rho_i);
-        out.grad_p += g * (p[j] - p_i);
+        let dwdr = kernel.dw_dr::<D>(n.r, h);
+        let g = n.dx * (m[j] / rho_i * dwdr / n.r);
+        let gm = n.dx * (m[j] * dwdr / n.r);
+        out.grad_rho += gm;
+        grad_pr += gm * (p[j] / rho[j] - pr_i);
         out.grad_v += (v[j] - v_i) * g.transpose();
     }
+    out.grad_p = out.grad_rho * pr_i + grad_pr;
     out
 }
