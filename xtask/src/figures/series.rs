@@ -264,6 +264,13 @@ pub fn blob_fraction(ctx: &Ctx) -> Result<Made> {
         ));
     }
     plot.x = Axis::lin(0.0, t_max.max(0.5));
+    // an SPH cloud's summation density can first rise above the start's: keep it in view
+    let top = plot
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .fold(1.0, f64::max);
+    plot.y = Axis::lin(0.0, 1.05 * top);
     let side = entries(&plot);
     let fig = Sheet {
         title: "Blob test (Agertz et al. 2007): cloud mass fraction against time".into(),
