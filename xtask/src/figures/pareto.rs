@@ -100,6 +100,7 @@ pub fn pareto(ctx: &Ctx, problem: &str) -> Result<Made> {
                 who.push(r);
             }
             _ if !r.ok() => left_out.push(format!("{} failed", name(r))),
+            Some(0.0) => left_out.push(format!("{}: error exactly 0 (off the log axis)", name(r))),
             _ => left_out.push(format!("{}: no error value", name(r))),
         }
     }
