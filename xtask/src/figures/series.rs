@@ -217,13 +217,7 @@ pub fn blob_fraction(ctx: &Ctx) -> Result<Made> {
     for (k, run) in runs.iter().enumerate() {
         let c = look(k, run);
         let tau = run.metric("tau_kh").unwrap_or(default_tau);
-        let pts: Vec<(f64, f64)> = run
-            .series("cloud_fraction")
-            .unwrap_or(&[])
-            .iter()
-            .map(|&(t, f)| (t / tau, f))
-            .filter(|p| p.1.is_finite())
-            .collect();
+        let pts = fraction_points(run, tau);
         t_max = t_max.max(run.rec.spec.t_end / tau);
         let mut label = run.name();
         if let Some(t) = run.failed_at() {
@@ -245,12 +239,7 @@ pub fn blob_fraction(ctx: &Ctx) -> Result<Made> {
             continue;
         };
         let tau = run.metric("tau_kh").unwrap_or(default_tau);
-        let pts: Vec<(f64, f64)> = run
-            .series("cloud_fraction")
-            .unwrap_or(&[])
-            .iter()
-            .map(|&(t, f)| (t / tau, f))
-            .collect();
+        let pts = fraction_points(run, tau);
         t_max = t_max.max(run.rec.spec.t_end / tau);
         let cells = format!("{} x {} x {}", 10 * n, 10 * n, 30 * n);
         plot.series.push(Series::new(
@@ -284,4 +273,14 @@ pub fn blob_fraction(ctx: &Ctx) -> Result<Made> {
         &ctx.out,
         "blob-fraction",
     )?))
+}
+
+/// A blob run's cloud mass fraction against t / tau_KH (finite samples only).
+fn fraction_points(run: &Run, tau: f64) -> Vec<(f64, f64)> {
+    run.series("cloud_fraction")
+        .unwrap_or(&[])
+        .iter()
+        .map(|&(t, f)| (t / tau, f))
+        .filter(|p| p.1.is_finite())
+        .collect()
 }
