@@ -10,6 +10,7 @@
 //! n = [400, 800]                       # particle resolutions (`run --n`)
 //! combinations = ["matrix", "first-order", "gsph-i-ia-van-leer"]   # default ["matrix"]
 //! mesh = [400]                         # mesh resolutions; absent or [] for no mesh case
+//! t_end = 0.1                          # optional: stop there instead of the problem's end
 //! ```
 //!
 //! `matrix` is the study's 18 combinations and `first-order` the three first-order GSPH ones
@@ -48,6 +49,8 @@ struct EntryFile {
     combinations: Vec<String>,
     #[serde(default)]
     mesh: Vec<i64>,
+    #[serde(default)]
+    t_end: Option<f64>,
 }
 
 fn matrix_group() -> Vec<String> {
@@ -61,6 +64,8 @@ pub struct Entry {
     pub n: Vec<usize>,
     pub combinations: Vec<Combination>,
     pub mesh: Vec<usize>,
+    /// None: the problem's end time.
+    pub t_end: Option<f64>,
 }
 
 /// A parsed preset.
@@ -147,6 +152,11 @@ impl Preset {
                     e.name
                 );
             }
+            if let Some(t) = e.t_end
+                && !(t.is_finite() && t > 0.0)
+            {
+                bail!("{}: t_end = {t} is not a positive number", e.name);
+            }
             if n.is_empty() && mesh.is_empty() {
                 bail!(
                     "{}: neither n nor mesh resolutions: it would run nothing",
@@ -158,6 +168,7 @@ impl Preset {
                 n,
                 combinations,
                 mesh,
+                t_end: e.t_end,
             });
         }
         Ok(Self {
@@ -168,8 +179,9 @@ impl Preset {
     }
 }
 
-/// One run of the matrix.
-#[derive(Clone, Debug, PartialEq, Eq)]
+/// One run of the matrix or of the verification set: what `run` needs beyond the problem's
+/// defaults. The one place a run's options are built from ([`Case::options`]).
+#[derive(Clone, Debug, PartialEq)]
 pub struct Case {
     pub problem: String,
     pub scheme: Method,
@@ -178,6 +190,8 @@ pub struct Case {
     /// gsph only.
     pub limiter: Option<LimiterKind>,
     pub n: usize,
+    /// None: the problem's end time.
+    pub t_end: Option<f64>,
 }
 
 impl Case {
@@ -188,6 +202,7 @@ impl Case {
             gradient: Some(c.gradient),
             limiter: c.limiter,
             n,
+            t_end: None,
         }
     }
 
@@ -198,12 +213,22 @@ impl Case {
             gradient: None,
             limiter: None,
             n,
+            t_end: None,
         }
     }
 
-    /// `<problem>-<label>-n<N>`.
+    /// The same case stopped at `t_end` (None: the problem's end).
+    pub fn until(self, t_end: Option<f64>) -> Self {
+        Self { t_end, ..self }
+    }
+
+    /// `<problem>-<label>-n<N>`, then `-t<T>` for an end time that is not the problem's.
     pub fn id(&self) -> String {
-        format!("{}-{}-n{}", self.problem, self.label(), self.n)
+        let mut id = format!("{}-{}-n{}", self.problem, self.label(), self.n);
+        if let Some(t) = self.t_end {
+            id += &format!("-t{t}");
+        }
+        id
     }
 
     /// The method: `<scheme>[-<gradient>][-<limiter>]` (`fvm` for the mesh).
@@ -222,7 +247,7 @@ impl Case {
 
     /// The case a record describes (None for a spec this code cannot parse).
     pub fn from_spec(spec: &RunSpec) -> Option<Self> {
-        Some(Self {
+        let case = Self {
             problem: spec.problem.clone(),
             scheme: spec.scheme.parse().ok()?,
             gradient: match spec.gradient.as_str() {
@@ -231,7 +256,11 @@ impl Case {
             },
             limiter: spec.limiter.as_deref().map(str::parse).transpose().ok()?,
             n: spec.n,
-        })
+            t_end: None,
+        };
+        let default_end = case.options(0, false).spec().ok()?.t_end;
+        let t_end = (spec.t_end != default_end).then_some(spec.t_end);
+        Some(case.until(t_end))
     }
 
     /// Whether a stored record is this case's finished run: the same full spec (every option
@@ -246,6 +275,7 @@ impl Case {
         RunOptions {
             threads,
             progress,
+            t_end: self.t_end,
             ..RunOptions::new(
                 &self.problem,
                 self.scheme,
@@ -360,13 +390,17 @@ pub fn select(preset: &Preset, filter: &Filter) -> Result<Vec<Case>> {
             _ => v.to_vec(),
         };
         for n in sizes(&e.n) {
-            cases.extend(combos.iter().map(|&c| Case::particles(&e.problem, c, n)));
+            cases.extend(
+                combos
+                    .iter()
+                    .map(|&c| Case::particles(&e.problem, c, n).until(e.t_end)),
+            );
         }
         if mesh {
             cases.extend(
                 sizes(&e.mesh)
                     .into_iter()
-                    .map(|n| Case::mesh(&e.problem, n)),
+                    .map(|n| Case::mesh(&e.problem, n).until(e.t_end)),
             );
         }
     }

@@ -852,6 +852,7 @@ mod tests {
             gradient: Some(g),
             limiter: l,
             n,
+            t_end: None,
         }
     }
 
@@ -942,14 +943,24 @@ mod tests {
         assert_eq!(
             ids,
             [
-                "blob-ssph-std-n4",
-                "blob-disph-std-n4",
-                "blob-gsph-std-van-leer-n4",
-                "blob-gsph-j-ia-van-leer-n4",
-                "blob-gsph-i-ia-van-leer-n4",
-                "blob-fvm-n10"
+                "blob-ssph-std-n2",
+                "blob-disph-std-n2",
+                "blob-gsph-std-van-leer-n2",
+                "blob-gsph-j-ia-van-leer-n2",
+                "blob-gsph-i-ia-van-leer-n2",
+                "blob-fvm-n5"
             ]
         );
+        // a preset's end time reaches the case, its id and its run
+        let quick = select(&args(&["--problems", "blob", "--schemes", "ssph"])).unwrap();
+        assert_eq!(quick[0].id(), "blob-ssph-std-n2-t2.903");
+        assert_eq!(quick[0].options(1, false).spec().unwrap().t_end, 2.903);
+        let rec = record(&quick[0], &[], None);
+        assert_eq!(Case::from_spec(&rec.spec).as_ref(), Some(&quick[0]));
+        let whole = Case { t_end: None, ..quick[0].clone() };
+        let rec = record(&whole, &[], None);
+        assert_eq!(rec.spec.t_end, problems::lookup("blob").unwrap().t_end());
+        assert_eq!(Case::from_spec(&rec.spec), Some(whole));
         // several resolutions, each with its combinations; --n replaces them
         let paper = select(&args(&["--preset", "paper", "--problems", "123"])).unwrap();
         assert_eq!(paper.len(), 4 * (21 + 1));
@@ -992,8 +1003,9 @@ mod tests {
                 }
                 let e = p.entries.iter().find(|e| e.problem == problem.name());
                 let e = e.unwrap_or_else(|| panic!("{name} lacks {}", problem.name()));
-                // the standard preset holds the sizes a single run defaults to
-                if name == "standard" {
+                // the standard preset holds the sizes a single run defaults to, but for the
+                // blob: its default (n = 4) costs hours per case here
+                if name == "standard" && problem.name() != "blob" {
                     assert!(e.n.contains(&problem.default_n()), "{}", problem.name());
                     assert!(
                         e.mesh.contains(&problem.default_mesh_n()),
@@ -1048,6 +1060,10 @@ mod tests {
             (
                 "description = 'x'\n[[problem]]\nname = 'sod'\nnn = [4]",
                 "unknown field",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nn = [4]\nt_end = -0.1",
+                "t_end = -0.1 is not a positive number",
             ),
             ("description = 'x'\n[[problem]\n", "TOML"),
         ];

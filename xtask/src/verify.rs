@@ -84,58 +84,45 @@ struct Than {
     limiter: Option<String>,
 }
 
-/// What identifies a run of the verification set: problem, scheme, gradient, limiter, n and
-/// the end time's bits (None: the problem's).
-type Key = (String, String, String, Option<String>, usize, Option<u64>);
+/// A run of the verification set: what a matrix case is, with the end time when it is not
+/// the problem's (a short run of an expensive scene).
+type Run = crate::cases::Case;
 
 fn not_applicable() -> String {
     NOT_APPLICABLE.into()
 }
 
-fn label(k: &Key) -> String {
-    let mut s = format!("{}-{}", k.0, k.1);
-    for part in [Some(&k.2).filter(|g| *g != NOT_APPLICABLE), k.3.as_ref()]
-        .into_iter()
-        .flatten()
-    {
-        s += &format!("-{part}");
-    }
-    s += &format!("-n{}", k.4);
-    if let Some(t) = k.5 {
-        s += &format!("-t{}", f64::from_bits(t));
-    }
-    s
-}
-
-/// The options of a run, checked without running it.
-fn options(k: &Key) -> Result<RunOptions> {
-    let t_end = k.5.map(f64::from_bits);
+/// The run a bounds-file entry names, checked without running it.
+fn run_of(
+    problem: &str,
+    scheme: &str,
+    gradient: &str,
+    limiter: &Option<String>,
+    n: usize,
+    t_end: Option<f64>,
+) -> Result<Run> {
     anyhow::ensure!(
         t_end.is_none_or(|t| t.is_finite() && t > 0.0),
         "t_end must be a positive number"
     );
-    let scheme: Method = k.1.parse()?;
-    let gradient = match (scheme, k.2.as_str()) {
-        // the mesh ignores it; RunOptions needs a value
-        (Method::Fvm, NOT_APPLICABLE) => sph::GradientKind::Std,
+    anyhow::ensure!(n > 0, "resolution n must be positive");
+    let scheme: Method = scheme.parse()?;
+    let gradient = match (scheme, gradient) {
+        (Method::Fvm, NOT_APPLICABLE) => None,
         (Method::Fvm, g) => anyhow::bail!("gradient '{g}' does not apply to the mesh (fvm)"),
         (Method::Sph(_), NOT_APPLICABLE) => anyhow::bail!("an SPH case needs a gradient"),
-        (Method::Sph(_), g) => g.parse()?,
+        (Method::Sph(_), g) => Some(g.parse()?),
     };
-    let opts = RunOptions {
-        progress: true,
+    let run = Run {
+        problem: problem.to_string(),
+        scheme,
+        gradient,
+        limiter: limiter.as_deref().map(str::parse).transpose()?,
+        n,
         t_end,
-        ..RunOptions::new(
-            &k.0,
-            scheme,
-            gradient,
-            k.3.as_deref().map(str::parse).transpose()?,
-            k.4,
-        )
     };
-    anyhow::ensure!(k.4 > 0, "resolution n must be positive");
-    opts.spec()?;
-    Ok(opts)
+    run.options(0, true).spec()?;
+    Ok(run)
 }
 
 /// Every metric name a problem's runs can record: those of a measurement of its initial
@@ -176,9 +163,10 @@ fn validate(file: &BoundsFile) -> Result<()> {
         Ok(())
     };
     for c in &file.cases {
-        let key = c.key();
-        let what = format!("case {}", label(&key));
-        options(&key).with_context(|| what.clone())?;
+        let run = c
+            .run()
+            .with_context(|| format!("case {} {} n={}", c.problem, c.scheme, c.n))?;
+        let what = format!("case {}", run.id());
         anyhow::ensure!(
             !(c.max.is_empty() && c.min.is_empty()),
             "{what}: no bound in 'max' or 'min' (a case must check something)"
@@ -192,9 +180,6 @@ fn validate(file: &BoundsFile) -> Result<()> {
     for cl in &file.claims {
         let what = format!("claim on {}", cl.describe());
         let (a, b) = cl.sides().with_context(|| what.clone())?;
-        for k in [&a, &b] {
-            options(k).with_context(|| what.clone())?;
-        }
         anyhow::ensure!(a != b, "{what}: it compares a run with itself");
         anyhow::ensure!(
             cl.max_ratio.is_finite() && cl.max_ratio > 0.0,
@@ -207,14 +192,14 @@ fn validate(file: &BoundsFile) -> Result<()> {
 }
 
 impl Case {
-    fn key(&self) -> Key {
-        (
-            self.problem.clone(),
-            self.scheme.clone(),
-            self.gradient.clone(),
-            self.limiter.clone(),
+    fn run(&self) -> Result<Run> {
+        run_of(
+            &self.problem,
+            &self.scheme,
+            &self.gradient,
+            &self.limiter,
             self.n,
-            self.t_end.map(f64::to_bits),
+            self.t_end,
         )
     }
 }
@@ -234,18 +219,17 @@ fn method(scheme: &str, gradient: &str, limiter: &Option<String>) -> String {
 }
 
 impl Claim {
-    fn key(&self, scheme: &str, gradient: &str, limiter: &Option<String>, n: usize) -> Key {
-        let (s, g, l) = (scheme.into(), gradient.into(), limiter.clone());
-        (self.problem.clone(), s, g, l, n, None)
+    fn run(&self, scheme: &str, gradient: &str, limiter: &Option<String>, n: usize) -> Result<Run> {
+        run_of(&self.problem, scheme, gradient, limiter, n, None)
     }
 
     /// The runs of the ratio: (numerator, denominator).
-    fn sides(&self) -> Result<(Key, Key)> {
-        let me = |n| self.key(&self.scheme, &self.gradient, &self.limiter, n);
+    fn sides(&self) -> Result<(Run, Run)> {
+        let me = |n| self.run(&self.scheme, &self.gradient, &self.limiter, n);
         match (self.n_low, self.n_high, self.n, &self.than) {
-            (Some(lo), Some(hi), None, None) => Ok((me(hi), me(lo))),
+            (Some(lo), Some(hi), None, None) => Ok((me(hi)?, me(lo)?)),
             (None, None, Some(n), Some(t)) => {
-                Ok((me(n), self.key(&t.scheme, &t.gradient, &t.limiter, n)))
+                Ok((me(n)?, self.run(&t.scheme, &t.gradient, &t.limiter, n)?))
             }
             _ => anyhow::bail!(
                 "give either n_low and n_high (convergence) or n and than (one method against \
@@ -290,11 +274,12 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
     let claims: Vec<&Claim> = file.claims.iter().filter(|c| c.quick || !quick).collect();
     anyhow::ensure!(!cases.is_empty(), "{}: no cases selected", bounds.display());
     // the runs: the selected cases, then what the selected claims need beyond them
-    let mut runs: Vec<Key> = Vec::new();
-    let sides: Vec<(Key, Key)> = claims.iter().map(|c| c.sides()).collect::<Result<_>>()?;
-    for k in cases
+    let mut runs: Vec<Run> = Vec::new();
+    let sides: Vec<(Run, Run)> = claims.iter().map(|c| c.sides()).collect::<Result<_>>()?;
+    let own: Vec<Run> = cases.iter().map(|c| c.run()).collect::<Result<_>>()?;
+    for k in own
         .iter()
-        .map(|c| c.key())
+        .cloned()
         .chain(sides.iter().flat_map(|(a, b)| [a.clone(), b.clone()]))
     {
         if !runs.contains(&k) {
@@ -306,17 +291,17 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
         "case (n)", "N", "steps", "seconds", "upd/s/core"
     );
     let mut failures = Vec::new();
-    let mut results: BTreeMap<Key, BTreeMap<String, f64>> = BTreeMap::new();
+    let mut results: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
     for key in &runs {
         if let Some(sig) = crate::interrupt::requested() {
             println!("verify: interrupted");
             return Ok(ExitCode::from(crate::interrupt::exit_status(sig)));
         }
-        let label = label(key);
+        let label = key.id();
         let dir = out.map(|o| o.join(&label));
         let opts = RunOptions {
             force: true,
-            ..options(key)?
+            ..key.options(0, true)
         };
         let rec = execute(&opts, dir.as_deref())?;
         let mut bad: Vec<String> = Vec::new();
@@ -326,7 +311,7 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
         if rec.status == "interrupted" {
             bad.push("interrupted".into());
         }
-        for c in cases.iter().filter(|c| c.key() == *key) {
+        for (c, _) in cases.iter().zip(&own).filter(|(_, r)| *r == key) {
             for (k, &limit) in &c.max {
                 match rec.metrics.get(k) {
                     Some(&v) if v <= limit => {}
@@ -342,7 +327,7 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
                 }
             }
         }
-        let headline: Vec<String> = problems::lookup(&key.0)?
+        let headline: Vec<String> = problems::lookup(&key.problem)?
             .headline()
             .iter()
             .filter_map(|k| rec.metrics.get(*k).map(|v| format!("{k} {v:.4e}")))
@@ -367,14 +352,14 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
         // a failed or interrupted run has nothing a claim may use
         let usable = rec.failure.is_none() && rec.status == "ok";
         results.insert(
-            key.clone(),
+            label,
             if usable { rec.metrics } else { BTreeMap::new() },
         );
     }
     for (cl, (a, b)) in claims.iter().zip(&sides) {
         let (x, y) = (
-            results[a].get(&cl.metric).copied(),
-            results[b].get(&cl.metric).copied(),
+            results[&a.id()].get(&cl.metric).copied(),
+            results[&b.id()].get(&cl.metric).copied(),
         );
         let ratio = x.zip(y).map(|(x, y)| x / y);
         // a metric that is missing (a failed run) fails the claim
