@@ -417,3 +417,112 @@ pub fn select(preset: &Preset, filter: &Filter) -> Result<Vec<Case>> {
 pub fn default_out(preset: &Preset) -> PathBuf {
     workspace_root().join(format!("reports/runs/matrix-{preset}"))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeSet;
+
+    #[test]
+    fn shipped_presets_are_valid_and_agree_with_the_run_defaults() {
+        for name in NAMED {
+            let p = Preset::load(name).unwrap();
+            assert_eq!(p.name, name);
+            let cases = select(&p, &Filter::default()).unwrap();
+            let ids: BTreeSet<String> = cases.iter().map(Case::id).collect();
+            assert_eq!(ids.len(), cases.len(), "{name}: a case twice");
+            // every problem is in every preset
+            for problem in problems::registry() {
+                if problem.name().starts_with("toro") {
+                    continue;
+                }
+                let e = p.entries.iter().find(|e| e.problem == problem.name());
+                let e = e.unwrap_or_else(|| panic!("{name} lacks {}", problem.name()));
+                // the standard preset holds the sizes a single run defaults to, but for the
+                // blob: its default (n = 4) costs hours per case here
+                if name == "standard" && problem.name() != "blob" {
+                    assert!(e.n.contains(&problem.default_n()), "{}", problem.name());
+                    assert!(
+                        e.mesh.contains(&problem.default_mesh_n()),
+                        "{}",
+                        problem.name()
+                    );
+                }
+            }
+        }
+        // the study's sizes in the paper preset: Gresho 128^2, KH 512 (196,608 particles),
+        // Sedov 64^3, blob n = 8, the mesh KH 4096^2 and blob 200 x 200 x 600
+        let paper = Preset::load("paper").unwrap();
+        let entry = |p: &str| paper.entries.iter().find(|e| e.problem == p).unwrap();
+        assert!(entry("gresho").n.contains(&128));
+        assert!(entry("kh").n.contains(&512) && entry("kh").mesh.contains(&4096));
+        assert!(entry("sedov").n.contains(&64));
+        assert!(entry("blob").n.contains(&8) && entry("blob").mesh.contains(&20));
+    }
+
+    #[test]
+    fn preset_files_with_mistakes_are_refused_with_the_reason() {
+        let bad = [
+            ("description = 'x'", "no [[problem]]"),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sodd'\nn = [4]",
+                "unknown problem",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nn = [-4]",
+                "not a positive",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nn = [0]",
+                "not a positive",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nn = [4]\ncombinations = ['gsph-std']",
+                "unknown combination 'gsph-std'",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'",
+                "run nothing",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nmesh = [4]\ncombinations = ['ssph-std']",
+                "no particle resolution",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nn = [4]\n[[problem]]\nname = 'sod'\nn = [8]",
+                "twice",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nnn = [4]",
+                "unknown field",
+            ),
+            (
+                "description = 'x'\n[[problem]]\nname = 'sod'\nn = [4]\nt_end = -0.1",
+                "t_end = -0.1 is not a positive number",
+            ),
+            ("description = 'x'\n[[problem]\n", "TOML"),
+        ];
+        for (text, want) in bad {
+            let e = format!("{:#}", Preset::parse("t", text).unwrap_err());
+            assert!(
+                e.contains(want) || (want == "TOML" && !e.is_empty()),
+                "{text}: {e}"
+            );
+        }
+        let ok = Preset::parse(
+            "mine",
+            "description = 'x'\n[[problem]]\nname = 'gresho'\nn = [16, 24]\n\
+             combinations = ['ssph-i-ia', 'first-order']\n",
+        )
+        .unwrap();
+        let ids: Vec<String> = select(&ok, &Filter::default())
+            .unwrap()
+            .iter()
+            .map(Case::id)
+            .collect();
+        assert_eq!(ids.len(), 8);
+        assert_eq!(ids[0], "gresho-ssph-i-ia-n16");
+        assert_eq!(ids[7], "gresho-gsph-i-ia-none-n24");
+        assert_eq!(default_out(&ok).file_name().unwrap(), "matrix-mine");
+    }
+}

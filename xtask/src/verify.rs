@@ -351,10 +351,7 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
         }
         // a failed or interrupted run has nothing a claim may use
         let usable = rec.failure.is_none() && rec.status == "ok";
-        results.insert(
-            label,
-            if usable { rec.metrics } else { BTreeMap::new() },
-        );
+        results.insert(label, if usable { rec.metrics } else { BTreeMap::new() });
     }
     for (cl, (a, b)) in claims.iter().zip(&sides) {
         let (x, y) = (
