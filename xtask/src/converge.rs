@@ -36,6 +36,10 @@ pub struct ConvergeArgs {
     /// Where the tables go (default: reports/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Tabulate the records already in the runs' directory, whichever code version made them,
+    /// and run nothing (for runs made by another build, or on a cluster and merged).
+    #[arg(long)]
+    pub stored: bool,
 }
 
 /// The least-squares slope of `ln y` against `ln x`, and its standard error (None for two
@@ -77,7 +81,15 @@ struct Line {
     fit: Option<(f64, Option<f64>)>,
 }
 
-fn lines(rows: &[Row], cases: &[Case], ns: &[usize], metrics: &[String]) -> Vec<Line> {
+/// Each method's line per metric, from the current record of each case (any record when
+/// `any_version`).
+fn lines(
+    rows: &[Row],
+    cases: &[Case],
+    ns: &[usize],
+    metrics: &[String],
+    any_version: bool,
+) -> Vec<Line> {
     let mut labels: Vec<String> = Vec::new();
     for c in cases {
         if !labels.contains(&c.label()) {
@@ -94,7 +106,9 @@ fn lines(rows: &[Row], cases: &[Case], ns: &[usize], metrics: &[String]) -> Vec<
                     let Some(case) = case else {
                         return Err("-".into());
                     };
-                    let row = rows.iter().find(|r| r.case == *case && r.current);
+                    let row = rows
+                        .iter()
+                        .find(|r| r.case == *case && (r.current || any_version));
                     match row.map(|r| (&r.outcome, r.metric(metric))) {
                         None => Err("not run".into()),
                         Some((Outcome::Error(_), _)) => Err("error".into()),
@@ -143,14 +157,32 @@ fn command(args: &ConvergeArgs) -> String {
     if args.select.first_order {
         c += " --first-order";
     }
+    if let Some(r) = &args.runs {
+        let _ = write!(c, " --runs {}", r.display());
+    }
+    if args.stored {
+        c += " --stored";
+    }
     c
 }
 
-fn markdown(problem: &str, preset: &str, command: &str, ns: &[usize], lines: &[Line]) -> String {
+fn markdown(
+    problem: &str,
+    preset: &str,
+    command: &str,
+    versions: &[String],
+    ns: &[usize],
+    lines: &[Line],
+) -> String {
     let mut s = format!(
         "# Convergence: {problem} (preset {preset})\n\nL1 error norms against the resolution n \
          and the fitted slope s of L1 ~ n^s (least squares in log-log, +- its standard error \
-         with three or more points). Made by `{command}`.\n\n"
+         with three or more points). Made by `{command}` from runs of commit {}.\n\n",
+        if versions.is_empty() {
+            "(none)".to_string()
+        } else {
+            versions.join(", ")
+        }
     );
     s += "| method | metric |";
     for n in ns {
@@ -262,23 +294,47 @@ pub fn converge(args: ConvergeArgs) -> Result<ExitCode> {
         .runs
         .clone()
         .unwrap_or_else(|| cases::default_out(&preset));
-    let code = matrix::matrix(MatrixArgs {
-        select: select.clone(),
-        shard: None,
-        exec: args.exec.clone(),
-        out: Some(runs.clone()),
-        force: false,
-        interrupt_at_step: None,
-    })?;
+    let code = if args.stored {
+        if !runs.is_dir() {
+            bail!("--stored: {} is not a directory", runs.display());
+        }
+        ExitCode::SUCCESS
+    } else {
+        matrix::matrix(MatrixArgs {
+            select: select.clone(),
+            shard: None,
+            exec: args.exec.clone(),
+            out: Some(runs.clone()),
+            force: false,
+            interrupt_at_step: None,
+        })?
+    };
     let rows = matrix::rows_on_disk(&[runs.as_path()], &cases)?;
-    let lines = lines(&rows, &cases, &ns, &metrics);
+    let lines = lines(&rows, &cases, &ns, &metrics, args.stored);
+    let versions: Vec<String> = rows
+        .iter()
+        .filter(|r| cases.contains(&r.case) && (r.current || args.stored))
+        .filter_map(|r| match &r.outcome {
+            Outcome::Done(rec) => Some(rec.git_commit.chars().take(12).collect()),
+            Outcome::Error(_) => None,
+        })
+        .collect::<BTreeSet<String>>()
+        .into_iter()
+        .collect();
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| workspace_root().join("reports"));
     std::fs::create_dir_all(&out)
         .with_context(|| format!("cannot create output directory {}", out.display()))?;
-    let md = markdown(&args.problem, &preset.name, &command(&args), &ns, &lines);
+    let md = markdown(
+        &args.problem,
+        &preset.name,
+        &command(&args),
+        &versions,
+        &ns,
+        &lines,
+    );
     let stem = out.join(format!("convergence-{}", args.problem));
     write_atomic(&stem.with_extension("md"), md.as_bytes())?;
     write_atomic(&stem.with_extension("csv"), &csv(&ns, &lines)?)?;

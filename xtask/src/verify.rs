@@ -1,11 +1,15 @@
-//! `cargo xtask verify`: run the verification set and check every bound in reference/verify.json.
+//! `cargo xtask verify`: run the verification set and check every bound in reference/verify.json,
+//! then its runs' error norms, rounded, against the committed insta snapshot of the set
+//! (`reference/snapshots/verify-quick.snap` or `verify-full.snap`).
 
 use anyhow::{Context, Result};
 use serde::Deserialize;
 use std::collections::{BTreeMap, BTreeSet};
+use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
 use std::process::ExitCode;
 
+use crate::record::{RunRecord, workspace_root};
 use crate::run::{NOT_APPLICABLE, RunOptions, execute};
 use crate::solver::Method;
 
@@ -255,6 +259,68 @@ impl Claim {
     }
 }
 
+/// Significant digits of the snapshot-tested norms: a real change in the numerics shows, the
+/// last bits of a sum do not.
+const NORM_DIGITS: usize = 3;
+
+/// `x` rounded to [`NORM_DIGITS`] significant digits.
+fn sig(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    format!("{:.*e}", NORM_DIGITS - 1, x)
+}
+
+/// A run's snapshot-tested norms: the metrics its cases bound, every L1 norm and every width
+/// (of a contact or shock), rounded; a failed run as its step, time and class.
+fn norms(rec: &RunRecord, bounded: &BTreeSet<&str>) -> BTreeMap<String, String> {
+    if let Some(f) = &rec.failure {
+        let at = format!("step {} t {} {}", f.step, sig(f.t), f.class);
+        return BTreeMap::from([("failed".to_string(), at)]);
+    }
+    rec.metrics
+        .iter()
+        .filter(|(k, _)| {
+            k.starts_with("l1_") || k.ends_with("_width") || bounded.contains(k.as_str())
+        })
+        .map(|(k, &v)| (k.clone(), sig(v)))
+        .collect()
+}
+
+/// The norms of every run against `reference/snapshots/verify-<set>.snap`; the reason when they
+/// differ (insta prints the diff and, off CI, writes the `.snap.new` beside it).
+fn check_norms(
+    dir: &Path,
+    set: &str,
+    all: &BTreeMap<String, BTreeMap<String, String>>,
+) -> Option<String> {
+    let mut settings = insta::Settings::clone_current();
+    settings.set_snapshot_path(dir);
+    settings.set_prepend_module_to_snapshot(false);
+    settings.set_omit_expression(true);
+    settings.set_description(format!(
+        "cargo xtask verify{}: each run's bounded metrics, L1 norms and widths to {NORM_DIGITS} \
+         significant digits",
+        if set == "quick" { " --quick" } else { "" }
+    ));
+    let name = format!("verify-{set}");
+    // insta reports a mismatch by panicking after its diff; the hook would add a backtrace note
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        settings.bind(|| insta::assert_json_snapshot!(name.as_str(), all));
+    }));
+    std::panic::set_hook(hook);
+    result.err().map(|_| {
+        format!(
+            "error norms differ from {} (diff above); if the change is intended, accept it \
+             with `INSTA_UPDATE=always cargo xtask verify{}` (or `cargo insta review`)",
+            dir.join(format!("{name}.snap")).display(),
+            if set == "quick" { " --quick" } else { "" }
+        )
+    })
+}
+
 pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Result<ExitCode> {
     let text = std::fs::read_to_string(bounds)
         .with_context(|| format!("cannot read bounds file {}", bounds.display()))?;
@@ -292,6 +358,7 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
     );
     let mut failures = Vec::new();
     let mut results: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
+    let mut rounded: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
     for key in &runs {
         if let Some(sig) = crate::interrupt::requested() {
             println!("verify: interrupted");
@@ -349,6 +416,13 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
         if !bad.is_empty() {
             failures.push(format!("{label}: {}", bad.join("; ")));
         }
+        let bounded: BTreeSet<&str> = cases
+            .iter()
+            .zip(&own)
+            .filter(|(_, r)| *r == key)
+            .flat_map(|(c, _)| c.max.keys().chain(c.min.keys()).map(String::as_str))
+            .collect();
+        rounded.insert(label.clone(), norms(&rec, &bounded));
         // a failed or interrupted run has nothing a claim may use
         let usable = rec.failure.is_none() && rec.status == "ok";
         results.insert(label, if usable { rec.metrics } else { BTreeMap::new() });
@@ -373,6 +447,25 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
             failures.push(format!("claim on {} failed", cl.describe()));
         }
     }
+    let set = if quick { "quick" } else { "full" };
+    let shipped = workspace_root().join("reference/verify.json");
+    let own_file = std::fs::canonicalize(bounds).ok() != std::fs::canonicalize(&shipped).ok();
+    let snapshots = workspace_root().join("reference/snapshots");
+    match if own_file {
+        None
+    } else {
+        check_norms(&snapshots, set, &rounded)
+    } {
+        None if own_file => println!("norms: not snapshot-checked (a bounds file of your own)"),
+        None => println!(
+            "norms: {} runs' error norms equal reference/snapshots/verify-{set}.snap",
+            rounded.len()
+        ),
+        Some(why) => {
+            println!("norms: {why}");
+            failures.push(format!("snapshot verify-{set}: {why}"));
+        }
+    }
     let skipped = file.claims.len() - claims.len();
     if skipped > 0 {
         println!("({skipped} claim(s) belong to the full set only: run without --quick)");
@@ -390,5 +483,35 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
             println!("  {f}");
         }
         Ok(ExitCode::from(1))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn norms_are_rounded_and_compared_with_the_snapshot() {
+        assert_eq!(sig(0.0123456), "1.23e-2");
+        assert_eq!(sig(-4.0), "-4.00e0");
+        assert_eq!(sig(f64::NAN), "NaN");
+        let dir = std::env::temp_dir().join(format!("sphbench-norms-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let snap = "---\nsource: xtask/src/verify.rs\n---\n{\n  \"sod-ssph-std-n400\": {\n    \
+                    \"l1_rho\": \"1.23e-2\"\n  }\n}\n";
+        std::fs::write(dir.join("verify-unit.snap"), snap).unwrap();
+        let norms = |v: &str| {
+            BTreeMap::from([(
+                "sod-ssph-std-n400".to_string(),
+                BTreeMap::from([("l1_rho".to_string(), v.to_string())]),
+            )])
+        };
+        assert_eq!(check_norms(&dir, "unit", &norms("1.23e-2")), None);
+        let why = check_norms(&dir, "unit", &norms("1.24e-2")).expect("a changed norm is caught");
+        assert!(why.contains("verify-unit.snap"), "{why}");
+        // a set without a committed snapshot is a failure, not a pass
+        assert!(check_norms(&dir, "missing", &norms("1.23e-2")).is_some());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

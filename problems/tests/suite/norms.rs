@@ -1,6 +1,7 @@
-//! Snapshot tests of error norms: short, deterministic runs of every problem for every scheme, with
-//! each metric rounded to 3 significant digits so that only a real change in the numerics
-//! (not the last bits of a sum) shows up. Physics bounds live in reference/verify.json.
+//! Snapshot tests of error norms (and, in 1D, the widths of the contact and the shocks): short,
+//! deterministic runs of every problem for every scheme, with each metric rounded to 3
+//! significant digits so that only a real change in the numerics (not the last bits of a sum)
+//! shows up. Physics bounds live in reference/verify.json.
 
 use std::collections::BTreeMap;
 
@@ -14,7 +15,7 @@ use sph::SolverConfig;
 
 fn norms(p: &ShockTube, n: usize, cfg: &SolverConfig) -> BTreeMap<String, String> {
     common::norms(p, n, cfg, p.t_end, |k| {
-        k.starts_with("l1_") || k.starts_with("u_centre")
+        k.starts_with("l1_") || k.starts_with("u_centre") || k.ends_with("_width")
     })
 }
 
