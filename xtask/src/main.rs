@@ -48,9 +48,13 @@ enum Cmd {
         /// The small CI set.
         #[arg(long)]
         quick: bool,
-        /// Keep run directories here (default: a temporary directory that is removed).
+        /// Keep run directories here (default: a temporary directory that is removed); runs
+        /// already finished there under the same code version are reused.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Runs at a time, one thread each (default: one per core).
+        #[arg(long, allow_negative_numbers = true, value_parser = args::positive_int)]
+        jobs: Option<usize>,
         /// Bounds file (default: reference/verify.json of the workspace).
         #[arg(long)]
         bounds: Option<PathBuf>,
@@ -337,6 +341,7 @@ fn main() -> ExitCode {
         Cmd::Verify {
             quick,
             out,
+            jobs,
             bounds,
             check,
         } => verify::verify(
@@ -344,6 +349,7 @@ fn main() -> ExitCode {
             check,
             out.as_deref(),
             &bounds.unwrap_or_else(|| record::workspace_root().join("reference/verify.json")),
+            jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         ),
         Cmd::Matrix(args) => matrix::matrix(args),
         Cmd::Collect(args) => matrix::collect(args),

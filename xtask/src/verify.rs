@@ -9,8 +9,10 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
 use std::process::ExitCode;
 
+use crate::cases::{self, Preset};
+use crate::matrix::{self, Execution, Outcome};
 use crate::record::{RunRecord, workspace_root};
-use crate::run::{NOT_APPLICABLE, RunOptions, execute};
+use crate::run::NOT_APPLICABLE;
 use crate::solver::Method;
 
 #[derive(Deserialize)]
@@ -271,9 +273,11 @@ fn sig(x: f64) -> String {
     format!("{:.*e}", NORM_DIGITS - 1, x)
 }
 
-/// A run's snapshot-tested norms: the metrics its cases bound, every L1 norm and every width
-/// (of a contact or shock), rounded; a failed run as its step, time and class.
+/// A run's snapshot-tested norms: the metrics its cases bound, its problem's headline
+/// metrics, every L1 norm and every width (of a contact or shock), rounded; a failed run as
+/// its step, time and class.
 fn norms(rec: &RunRecord, bounded: &BTreeSet<&str>) -> BTreeMap<String, String> {
+    let headline = problems::lookup(&rec.spec.problem).map_or(&[][..], |p| p.headline());
     if let Some(f) = &rec.failure {
         let at = format!("step {} t {} {}", f.step, sig(f.t), f.class);
         return BTreeMap::from([("failed".to_string(), at)]);
@@ -281,7 +285,10 @@ fn norms(rec: &RunRecord, bounded: &BTreeSet<&str>) -> BTreeMap<String, String> 
     rec.metrics
         .iter()
         .filter(|(k, _)| {
-            k.starts_with("l1_") || k.ends_with("_width") || bounded.contains(k.as_str())
+            k.starts_with("l1_")
+                || k.ends_with("_width")
+                || bounded.contains(k.as_str())
+                || headline.contains(&k.as_str())
         })
         .map(|(k, &v)| (k.clone(), sig(v)))
         .collect()
@@ -299,8 +306,8 @@ fn check_norms(
     settings.set_prepend_module_to_snapshot(false);
     settings.set_omit_expression(true);
     settings.set_description(format!(
-        "cargo xtask verify{}: each run's bounded metrics, L1 norms and widths to {NORM_DIGITS} \
-         significant digits",
+        "cargo xtask verify{}: each run's bounded and headline metrics, L1 norms and widths to \
+         {NORM_DIGITS} significant digits",
         if set == "quick" { " --quick" } else { "" }
     ));
     let name = format!("verify-{set}");
@@ -321,7 +328,25 @@ fn check_norms(
     })
 }
 
-pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Result<ExitCode> {
+/// A scratch directory for verify's runs, removed when verify ends.
+struct Scratch(std::path::PathBuf);
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Run the verification set (`quick`: its CI part) with `jobs` runs at a time into `out` (a
+/// temporary directory when None) and check it; with the shipped bounds file the set includes
+/// every case of the quick preset, whose norms the snapshot pins.
+pub fn verify(
+    quick: bool,
+    check: bool,
+    out: Option<&Path>,
+    bounds: &Path,
+    jobs: usize,
+) -> Result<ExitCode> {
     let text = std::fs::read_to_string(bounds)
         .with_context(|| format!("cannot read bounds file {}", bounds.display()))?;
     let file: BoundsFile = serde_json::from_str(&text)
@@ -339,40 +364,83 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
     let cases: Vec<&Case> = file.cases.iter().filter(|c| c.quick || !quick).collect();
     let claims: Vec<&Claim> = file.claims.iter().filter(|c| c.quick || !quick).collect();
     anyhow::ensure!(!cases.is_empty(), "{}: no cases selected", bounds.display());
-    // the runs: the selected cases, then what the selected claims need beyond them
+    let shipped = workspace_root().join("reference/verify.json");
+    let own_file = std::fs::canonicalize(bounds).ok() != std::fs::canonicalize(&shipped).ok();
+    // the runs: the selected cases, what the selected claims need beyond them, then (for the
+    // shipped file) the rest of the quick preset
     let mut runs: Vec<Run> = Vec::new();
     let sides: Vec<(Run, Run)> = claims.iter().map(|c| c.sides()).collect::<Result<_>>()?;
     let own: Vec<Run> = cases.iter().map(|c| c.run()).collect::<Result<_>>()?;
+    let preset = if own_file {
+        Vec::new()
+    } else {
+        cases::select(&Preset::load("quick")?, &Default::default())?
+    };
     for k in own
         .iter()
         .cloned()
         .chain(sides.iter().flat_map(|(a, b)| [a.clone(), b.clone()]))
+        .chain(preset)
     {
         if !runs.contains(&k) {
             runs.push(k);
         }
     }
+    let must_succeed: Vec<bool> = runs
+        .iter()
+        .map(|r| own.contains(r) || sides.iter().any(|(a, b)| a == r || b == r))
+        .collect();
+    // removed on every way out when verify made it
+    let _scratch;
+    let dir = match out {
+        Some(o) => o.to_path_buf(),
+        None => {
+            let d = std::env::temp_dir().join(format!("sphbench-verify-{}", std::process::id()));
+            _scratch = Scratch(d.clone());
+            d
+        }
+    };
+    let refs: Vec<&Run> = runs.iter().collect();
+    let exec = Execution {
+        jobs,
+        threads: None,
+    };
+    let ran = matrix::run_cases(&refs, &dir, &exec, false, None, "verify")?;
+    if let Some(sig) = crate::interrupt::requested() {
+        println!("verify: interrupted");
+        return Ok(ExitCode::from(crate::interrupt::exit_status(sig)));
+    }
+    let rows = matrix::rows_on_disk(&[dir.as_path()], &runs)?;
+    let width = runs.iter().map(|r| r.id().len()).max().unwrap_or(8).max(8);
     println!(
-        "{:<32} {:>6} {:>6} {:>8} {:>10}  headline metrics; verdict",
-        "case (n)", "N", "steps", "seconds", "upd/s/core"
+        "{:<width$} {:>7} {:>6} {:>8} {:>10}  headline metrics; verdict",
+        "case", "N", "steps", "seconds", "upd/s/core"
     );
     let mut failures = Vec::new();
     let mut results: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
     let mut rounded: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
-    for key in &runs {
-        if let Some(sig) = crate::interrupt::requested() {
-            println!("verify: interrupted");
-            return Ok(ExitCode::from(crate::interrupt::exit_status(sig)));
-        }
+    for (key, &strict) in runs.iter().zip(&must_succeed) {
         let label = key.id();
-        let dir = out.map(|o| o.join(&label));
-        let opts = RunOptions {
-            force: true,
-            ..key.options(0, true)
+        let row = rows.iter().find(|r| r.case == *key && r.current);
+        let rec = match row.map(|r| &r.outcome) {
+            Some(Outcome::Done(rec)) => rec.as_ref().clone(),
+            other => {
+                let why = match (other, ran.errors.iter().find(|(c, _)| c == key)) {
+                    (_, Some((_, msg))) | (Some(Outcome::Error(msg)), _) => msg.clone(),
+                    _ => "no record".to_string(),
+                };
+                println!("{label:<width$} could not run: {why}; FAIL");
+                failures.push(format!("{label}: could not run: {why}"));
+                results.insert(label, BTreeMap::new());
+                continue;
+            }
         };
-        let rec = execute(&opts, dir.as_deref())?;
         let mut bad: Vec<String> = Vec::new();
-        if let Some(f) = &rec.failure {
+        // a numerical failure of a preset run is a result (the snapshot pins it); of a
+        // checked run, a regression
+        if let Some(f) = &rec.failure
+            && strict
+        {
             bad.push(format!("run failed at t = {}: {}", f.t, f.reason));
         }
         if rec.status == "interrupted" {
@@ -400,7 +468,7 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
             .filter_map(|k| rec.metrics.get(*k).map(|v| format!("{k} {v:.4e}")))
             .collect();
         println!(
-            "{:<32} {:>6} {:>6} {:>8.3} {:>10.3e}  {}; {}",
+            "{:<width$} {:>7} {:>6} {:>8.3} {:>10.3e}  {}; {}",
             label,
             rec.particles,
             rec.steps,
@@ -408,7 +476,10 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
             rec.particle_updates_per_second_per_core,
             headline.join(", "),
             if bad.is_empty() {
-                "ok".to_string()
+                match &rec.failure {
+                    Some(f) => format!("failed at t = {:.4} as recorded before", f.t),
+                    None => "ok".to_string(),
+                }
             } else {
                 format!("FAIL: {}", bad.join("; "))
             }
@@ -448,8 +519,6 @@ pub fn verify(quick: bool, check: bool, out: Option<&Path>, bounds: &Path) -> Re
         }
     }
     let set = if quick { "quick" } else { "full" };
-    let shipped = workspace_root().join("reference/verify.json");
-    let own_file = std::fs::canonicalize(bounds).ok() != std::fs::canonicalize(&shipped).ok();
     let snapshots = workspace_root().join("reference/snapshots");
     match if own_file {
         None

@@ -230,35 +230,37 @@ impl Selection {
     }
 }
 
-pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
-    let (preset, all) = args.select.select()?;
-    let shard = shard_from(args.shard, |k| std::env::var(k).ok())?;
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| cases::default_out(&preset));
-    fs::create_dir_all(&out)
+/// What one invocation did with its cases.
+pub struct Ran<'a> {
+    /// The cases that were not skipped as finished.
+    pub todo: Vec<&'a Case>,
+    /// Cases that could not run, with the reason (also where it could not be written).
+    pub errors: Vec<(Case, String)>,
+    /// Finished cases skipped.
+    pub skipped: usize,
+    /// Cases another process holds.
+    pub busy: usize,
+}
+
+/// Run `cases` (those without a finished record in `out`, or all with `force`), `exec.jobs`
+/// at a time, each in `out/<id>/`; progress as a bar on a terminal, else plain lines. `what`
+/// names the cases in the first line.
+pub fn run_cases<'a>(
+    cases: &[&'a Case],
+    out: &Path,
+    exec: &Execution,
+    force: bool,
+    interrupt_at_step: Option<u64>,
+    what: &str,
+) -> Result<Ran<'a>> {
+    fs::create_dir_all(out)
         .with_context(|| format!("cannot create output directory {}", out.display()))?;
-    let mine: Vec<&Case> = all
-        .iter()
-        .filter(|c| shard.is_none_or(|s| s.contains(&c.id())))
-        .collect();
-    let total = mine.len();
-    let threads = args
-        .exec
-        .threads
-        .unwrap_or(if args.exec.jobs == 1 { 0 } else { 1 });
+    let total = cases.len();
+    let threads = exec.threads.unwrap_or(if exec.jobs == 1 { 0 } else { 1 });
     // one bar for the whole matrix on a terminal (the runs draw none), plain lines elsewhere
     let terminal = std::io::stderr().is_terminal();
     let bar = matrix_bar(terminal, total);
-    eprintln!(
-        "matrix: {total} case(s){} in {}",
-        match shard {
-            Some(s) => format!(" (shard {}/{} of {})", s.index, s.count, all.len()),
-            None => String::new(),
-        },
-        out.display()
-    );
+    eprintln!("{what}: {total} case(s) in {}", out.display());
 
     // Skip finished cases up front; the rest go to the workers in order.
     let done = AtomicUsize::new(0);
@@ -284,9 +286,9 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
     };
     let mut todo = Vec::new();
     let mut skipped = 0usize;
-    for &case in &mine {
+    for &case in cases {
         let id = case.id();
-        if !args.force && finished(&out.join(&id), case).is_some() {
+        if !force && finished(&out.join(&id), case).is_some() {
             report(&id, "skipped (done)");
             skipped += 1;
         } else {
@@ -305,7 +307,7 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
             let Some(&case) = todo.get(k) else { break };
             let id = case.id();
             let dir = out.join(&id);
-            let lock = match CaseLock::take(&out, &id) {
+            let lock = match CaseLock::take(out, &id) {
                 Ok(Ok(lock)) => lock,
                 Ok(Err(holder)) => {
                     report(&id, &format!("skipped ({holder})"));
@@ -320,7 +322,7 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
                 }
             };
             flying(&id, true);
-            let result = run_case(case, &dir, threads, args.interrupt_at_step);
+            let result = run_case(case, &dir, threads, interrupt_at_step);
             flying(&id, false);
             match result {
                 Ok(text) => report(&id, &text),
@@ -337,7 +339,7 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
             drop(lock);
         }
     };
-    let jobs = args.exec.jobs.min(todo.len()).max(1);
+    let jobs = exec.jobs.min(todo.len()).max(1);
     if jobs == 1 {
         worker();
     } else {
@@ -349,6 +351,47 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
     }
     bar.finish_and_clear();
     let errors = errors.into_inner().unwrap();
+    Ok(Ran {
+        todo,
+        errors,
+        skipped,
+        busy: busy.into_inner(),
+    })
+}
+
+pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
+    let (preset, all) = args.select.select()?;
+    let shard = shard_from(args.shard, |k| std::env::var(k).ok())?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| cases::default_out(&preset));
+    let mine: Vec<&Case> = all
+        .iter()
+        .filter(|c| shard.is_none_or(|s| s.contains(&c.id())))
+        .collect();
+    let what = match shard {
+        Some(s) => format!(
+            "matrix (shard {}/{} of {} cases)",
+            s.index,
+            s.count,
+            all.len()
+        ),
+        None => "matrix".to_string(),
+    };
+    let Ran {
+        todo,
+        errors,
+        skipped,
+        busy,
+    } = run_cases(
+        &mine,
+        &out,
+        &args.exec,
+        args.force,
+        args.interrupt_at_step,
+        &what,
+    )?;
 
     // Results over every case recorded in the directory (all shards, earlier selections),
     // with this invocation's errors in place of what is on disk for those cases.
@@ -384,7 +427,7 @@ pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
         count("interrupted"),
         errors.len(),
         skipped,
-        busy.load(Ordering::Relaxed),
+        busy,
     );
     write_results(&out, &rows)?;
     if let Some(sig) = interrupt::requested() {

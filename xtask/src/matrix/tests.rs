@@ -119,8 +119,8 @@ fn presets_expand_to_their_cases() {
     );
     // a preset's end time reaches the case, its id and its run
     let quick = select(&args(&["--problems", "blob", "--schemes", "ssph"])).unwrap();
-    assert_eq!(quick[0].id(), "blob-ssph-std-n2-t2.903");
-    assert_eq!(quick[0].options(1, false).spec().unwrap().t_end, 2.903);
+    assert_eq!(quick[0].id(), "blob-ssph-std-n2-t1.4515");
+    assert_eq!(quick[0].options(1, false).spec().unwrap().t_end, 1.4515);
     let rec = record(&quick[0], &[], None);
     assert_eq!(Case::from_spec(&rec.spec).as_ref(), Some(&quick[0]));
     let whole = Case {
