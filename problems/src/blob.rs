@@ -266,7 +266,9 @@ impl Problem<3> for Blob {
     }
 
     fn headline(&self) -> &'static [&'static str] {
+        // the fraction at the run's end first: a short run reaches none of the tau_KH marks
         &[
+            "cloud_fraction",
             "cloud_fraction_1tkh",
             "cloud_fraction_2tkh",
             "cloud_fraction_3tkh",
