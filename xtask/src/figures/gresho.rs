@@ -213,8 +213,7 @@ pub fn convergence(ctx: &Ctx, problem: &str) -> Result<Made> {
     let cols = plots.len();
     let fig = Sheet {
         title: format!(
-            "Convergence, {problem}: L1 norms against resolution; legend: fitted slope of \
-             L1 ~ N^s (+- its standard error)"
+            "Convergence, {problem}: L1 against N_1D; legend: slope s of L1 ~ N^s (+- s.e.)"
         ),
         size: (400 * cols as u32 + 360, 560),
         cols,
