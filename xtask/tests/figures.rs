@@ -1,8 +1,10 @@
 //! `cargo xtask figures` on a tiny runs directory made here: real short runs of a few
 //! problems, a broken record beside them, then the figures and the bad-input paths.
 
+mod common;
+
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 fn bin() -> Command {
@@ -11,35 +13,8 @@ fn bin() -> Command {
     c
 }
 
-fn scratch(name: &str) -> Scratch {
-    let d = std::env::temp_dir().join(format!("sphbench-fig-{name}-{}", std::process::id()));
-    let _ = fs::remove_dir_all(&d);
-    fs::create_dir_all(&d).unwrap();
-    Scratch(d)
-}
-
-/// A test's scratch directory: removed when the test passes, kept for a look when it fails.
-struct Scratch(PathBuf);
-
-impl std::ops::Deref for Scratch {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl AsRef<Path> for Scratch {
-    fn as_ref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = fs::remove_dir_all(&self.0);
-        }
-    }
+fn scratch(name: &str) -> common::Scratch {
+    common::scratch("sphbench-fig", name)
 }
 
 fn text(o: &Output) -> String {

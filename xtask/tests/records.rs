@@ -1,6 +1,8 @@
 //! Process-level tests of the built `xtask` binary: run directories, checkpoints and resume,
 //! matrix case identity, verify validation, and input checks (issue: records you can trust).
 
+mod common;
+
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -12,36 +14,8 @@ fn bin() -> Command {
     c
 }
 
-/// A fresh scratch directory for one test.
-fn scratch(name: &str) -> Scratch {
-    let d = std::env::temp_dir().join(format!("sphbench-xt-{name}-{}", std::process::id()));
-    let _ = fs::remove_dir_all(&d);
-    fs::create_dir_all(&d).unwrap();
-    Scratch(d)
-}
-
-/// A test's scratch directory: removed when the test passes, kept for a look when it fails.
-struct Scratch(PathBuf);
-
-impl std::ops::Deref for Scratch {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl AsRef<Path> for Scratch {
-    fn as_ref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = fs::remove_dir_all(&self.0);
-        }
-    }
+fn scratch(name: &str) -> common::Scratch {
+    common::scratch("sphbench-xt", name)
 }
 
 fn run(args: &[&str], cwd: &Path) -> Output {
