@@ -43,7 +43,9 @@ enum Cmd {
     /// recorded in run.json), 2 for bad input, 128 + signal when interrupted.
     #[command(after_help = problem_help())]
     Run(Box<RunArgs>),
-    /// Run the verification set, check error bounds from reference/verify.json, exit 1 on regression.
+    /// Run the quick preset and the verification set; check the bounds and claims of
+    /// reference/verify.json and every run's rounded norms against reference/snapshots/;
+    /// exit 1 on any regression.
     Verify {
         /// The small CI set.
         #[arg(long)]
