@@ -20,18 +20,23 @@ pub trait PairGradient<const D: usize>: Sync {
     ) -> (Vector<D>, Vector<D>);
 }
 
-/// The analytic kernel gradient, dW/dr e_ij, with each particle's 1/h and sigma h^-(d+1)
-/// computed once per evaluation ([`kernel_scale`]) so that pair loops divide by r only.
+/// The analytic kernel gradient, dW/dr e_ij, with each particle's [`KernelScale`] computed once
+/// per evaluation so that pair loops divide by r only.
 #[derive(Clone, Copy)]
 pub struct KernelGradient<'a, K> {
     pub kernel: K,
-    pub scale: &'a [[f64; 2]],
+    pub scale: &'a [KernelScale],
 }
 
-/// (1/h, sigma h^-(d+1)) for the kernel gradient at h.
+/// (1/h, sigma h^-(d+1), sigma h^-d) of one particle's h: W = [2] w(r [0]) and
+/// dW/dr = [1] w'(r [0]) without a division per pair.
+pub type KernelScale = [f64; 3];
+
+/// [`KernelScale`] at h.
 #[inline]
-pub fn kernel_scale<K: Kernel, const D: usize>(kernel: &K, h: f64) -> [f64; 2] {
-    [1.0 / h, kernel.norm::<D>(h) / h]
+pub fn kernel_scale<K: Kernel, const D: usize>(kernel: &K, h: f64) -> KernelScale {
+    let norm = kernel.norm::<D>(h);
+    [1.0 / h, norm / h, norm]
 }
 
 impl<K: Kernel, const D: usize> PairGradient<D> for KernelGradient<'_, K> {
@@ -64,6 +69,7 @@ impl<K: Kernel, const D: usize> PairGradient<D> for KernelGradient<'_, K> {
 pub struct IaGradient<'a, K, const D: usize> {
     pub kernel: K,
     pub moments: &'a [Moments<D>],
+    pub scale: &'a [KernelScale],
 }
 
 impl<K: Kernel, const D: usize> PairGradient<D> for IaGradient<'_, K, D> {
@@ -74,21 +80,22 @@ impl<K: Kernel, const D: usize> PairGradient<D> for IaGradient<'_, K, D> {
         j: usize,
         dx: &Vector<D>,
         r: f64,
-        hi: f64,
-        hj: f64,
+        _hi: f64,
+        _hj: f64,
     ) -> (Vector<D>, Vector<D>) {
-        let side = |k: usize, h: f64| {
-            let m = &self.moments[k];
+        let side = |k: usize| {
+            let (m, s) = (&self.moments[k], &self.scale[k]);
+            let (w, dw) = self.kernel.shape::<D>(r * s[0]);
             if m.ok {
                 // r_j - r_i = -dx
-                -(m.tau_inv * dx) * self.kernel.w::<D>(r, h)
+                -(m.tau_inv * dx) * (s[2] * w)
             } else if r > 0.0 {
-                dx * (self.kernel.dw_dr::<D>(r, h) / r)
+                dx * (s[1] * dw / r)
             } else {
                 Vector::<D>::zeros()
             }
         };
-        (side(i, hi), side(j, hj))
+        (side(i), side(j))
     }
 }
 
@@ -129,8 +136,8 @@ pub fn invert_tau<const D: usize>(tau: &Matrix<D>, h: f64) -> Option<(Matrix<D>,
     kappa.is_finite().then(|| (inv * s, kappa))
 }
 
-/// grad v of particle i with the kernel operator, exactly as [`moments`] forms it (so `near` may
-/// hold candidates beyond h: they add exact zeros).
+/// grad v of particle i with the kernel operator, exactly as [`moments`] forms it; `near` may
+/// hold candidates beyond h (they are skipped).
 pub fn kernel_grad_v<K: Kernel, const D: usize>(
     kernel: &K,
     i: usize,
@@ -140,14 +147,19 @@ pub fn kernel_grad_v<K: Kernel, const D: usize>(
     m: &[f64],
     v: &[Vector<D>],
 ) -> Matrix<D> {
+    let [inv_h, nh, _] = kernel_scale::<K, D>(kernel, h);
     let v_i = v[i];
     let mut gv = Matrix::<D>::zeros();
-    for n in near.iter().filter(|n| n.r > 0.0) {
+    for n in near {
+        let q = n.r * inv_h;
+        if !(n.r > 0.0 && q < 1.0) {
+            continue;
+        }
         let j = n.j as usize;
-        let g = n.dx * (m[j] / rho_i * kernel.dw_dr::<D>(n.r, h) / n.r);
+        let g = n.dx * (m[j] * kernel.shape::<D>(q).1 / n.r);
         gv += (v[j] - v_i) * g.transpose();
     }
-    gv
+    gv * (nh / rho_i)
 }
 
 /// Gradient data of particle i. `near` lists (dx = r_i - r_j, r, j) for candidates; only
@@ -181,19 +193,27 @@ pub fn moments<K: Kernel, const D: usize>(
             Vector::<D>::zeros(),
             Matrix::<D>::zeros(),
         );
+        // Every sum is linear in the weights: their common factor sigma h^-d (and 1/rho_i
+        // for i-IA) is applied once at the end rather than per pair.
+        let inv_h = 1.0 / h;
         for n in near.iter().filter(|n| n.r < h) {
             let j = n.j as usize;
             let vol = match weights {
                 TauWeights::Neighbour => m[j] / rho[j],
-                _ => m[j] / rho_i,
+                _ => m[j],
             };
             let dr = -n.dx;
-            let wdr = dr * (vol * kernel.w::<D>(n.r, h));
+            let wdr = dr * (vol * kernel.shape::<D>(n.r * inv_h).0);
             tau += wdr * dr.transpose();
             gr += wdr * (rho[j] - rho_i);
             gp += wdr * (p[j] - p_i);
             gv += (v[j] - v_i) * wdr.transpose();
         }
+        let c = match weights {
+            TauWeights::Neighbour => kernel.norm::<D>(h),
+            _ => kernel.norm::<D>(h) / rho_i,
+        };
+        let (tau, gr, gp, gv) = (tau * c, gr * c, gp * c, gv * c);
         if let Some((inv, kappa)) = invert_tau(&tau, h) {
             out.kappa = kappa;
             if kappa <= kappa_max {
@@ -215,18 +235,27 @@ pub fn moments<K: Kernel, const D: usize>(
     // The difference form for rho and P weights neighbour j by rho_j / rho_i and overestimates
     // the slopes where the density falls steeply (the 123 problem's centre): the limited states
     // of a separating pair then cross and its Riemann problem turns compressive.
-    // No test on r < h (a random branch): beyond the support the terms are exact zeros.
+    // The common factor sigma h^-(d+1) (and 1/rho_i for grad v) is applied once at the end.
+    let [inv_h, nh, _] = kernel_scale::<K, D>(kernel, h);
     let pr_i = p_i / rho_i;
-    let mut grad_pr = Vector::<D>::zeros();
-    for n in near.iter().filter(|n| n.r > 0.0) {
+    let (mut grad_rho, mut grad_pr, mut grad_v) = (
+        Vector::<D>::zeros(),
+        Vector::<D>::zeros(),
+        Matrix::<D>::zeros(),
+    );
+    for n in near {
+        let q = n.r * inv_h;
+        if !(n.r > 0.0 && q < 1.0) {
+            continue;
+        }
         let j = n.j as usize;
-        let dwdr = kernel.dw_dr::<D>(n.r, h);
-        let g = n.dx * (m[j] / rho_i * dwdr / n.r);
-        let gm = n.dx * (m[j] * dwdr / n.r);
-        out.grad_rho += gm;
+        let gm = n.dx * (m[j] * kernel.shape::<D>(q).1 / n.r);
+        grad_rho += gm;
         grad_pr += gm * (p[j] / rho[j] - pr_i);
-        out.grad_v += (v[j] - v_i) * g.transpose();
+        grad_v += (v[j] - v_i) * gm.transpose();
     }
-    out.grad_p = out.grad_rho * pr_i + grad_pr;
+    out.grad_rho = grad_rho * nh;
+    out.grad_p = out.grad_rho * pr_i + grad_pr * nh;
+    out.grad_v = grad_v * (nh / rho_i);
     out
 }

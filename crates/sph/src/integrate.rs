@@ -9,8 +9,8 @@ use crate::config::{ConfigError, GradientKind, LimiterKind, SchemeKind, SolverCo
 use crate::diagnostics::Totals;
 use crate::domain::{Domain, Vector};
 use crate::gradient::{
-    IaGradient, KernelGradient, Matrix, Moments, PairGradient, TauWeights, kernel_grad_v,
-    kernel_scale, moments,
+    IaGradient, KernelGradient, KernelScale, Matrix, Moments, PairGradient, TauWeights,
+    kernel_grad_v, kernel_scale, moments,
 };
 use crate::kernel::{Kernel, ball_factor, with_kernel};
 use crate::limiter::{FirstOrder, Minmod, Superbee, VanAlbada, VanLeer};
@@ -134,7 +134,7 @@ pub struct Simulation<const D: usize> {
     balsara: Vec<f64>,
     moments: Vec<Moments<D>>,
     /// Per-particle kernel-gradient factors of the current h (see `kernel_scale`).
-    kscale: Vec<[f64; 2]>,
+    kscale: Vec<KernelScale>,
     /// Pair records of the pairwise schemes, one per unordered interacting pair.
     ssph_pairs: Vec<SsphPair<D>>,
     gsph_pairs: Vec<GsphPair<D>>,
@@ -215,7 +215,7 @@ impl<const D: usize> Simulation<D> {
             disph_gamma: vec![0.0; n],
             balsara: vec![1.0; n],
             moments: Vec::new(),
-            kscale: vec![[0.0; 2]; n],
+            kscale: vec![[0.0; 3]; n],
             ssph_pairs: Vec::new(),
             gsph_pairs: Vec::new(),
             pair_ids: PairIds::default(),
@@ -809,6 +809,7 @@ impl<const D: usize> Simulation<D> {
                     let grad = IaGradient {
                         kernel,
                         moments: inp.moments,
+                        scale: kscale,
                     };
                     $run(pool, &inp, &$scheme, &grad, $($recs,)? out)
                 } else {
@@ -1002,7 +1003,7 @@ mod tests {
         let (mut recs, mut ids) = (Vec::new(), PairIds::default());
         let mut out = Vec::new();
         with_kernel!(sim.cfg.kernel, |kernel| {
-            let scale: Vec<[f64; 2]> = sim
+            let scale: Vec<KernelScale> = sim
                 .h
                 .iter()
                 .map(|&h| kernel_scale::<_, 2>(&kernel, h))

@@ -63,25 +63,26 @@ fn solve_pair<L: Limiter, const D: usize>(
     j: usize,
     dx: &crate::domain::Vector<D>,
     r: f64,
+    e: &Vector<D>,
 ) -> PairStar {
-    let e = dx / r;
+    let inv_r = 1.0 / r;
     let (ci, cj) = (inp.c[i], inp.c[j]);
     // right state = i, left state = j (e points from j to i)
     let mut right = Primitive {
         rho: inp.rho[i],
-        u: inp.v[i].dot(&e),
+        u: inp.v[i].dot(e),
         p: inp.p[i],
     };
     let mut left = Primitive {
         rho: inp.rho[j],
-        u: inp.v[j].dot(&e),
+        u: inp.v[j].dot(e),
         p: inp.p[j],
     };
     let mut first_order = false;
     if L::SECOND_ORDER {
         let (mi, mj) = (&inp.moments[i], &inp.moments[j]);
-        let di = (0.5 * (1.0 - ci * inp.dt / r)).clamp(0.0, 0.5);
-        let dj = (0.5 * (1.0 - cj * inp.dt / r)).clamp(0.0, 0.5);
+        let di = (0.5 * (1.0 - ci * inp.dt * inv_r)).clamp(0.0, 0.5);
+        let dj = (0.5 * (1.0 - cj * inp.dt * inv_r)).clamp(0.0, 0.5);
         let (rho_r, rho_l) = reconstruct(
             lim,
             right.rho,
@@ -168,9 +169,9 @@ impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
         if !(r > 0.0) {
             return Self::EMPTY; // no axis for the Riemann problem (never gathered)
         }
-        let star = solve_pair(&self.limiter, inp, i, j, &dx, r);
+        let e = dx * (1.0 / r);
+        let star = solve_pair(&self.limiter, inp, i, j, &dx, r, &e);
         let (gi, gj) = grad.pair(i, j, &dx, r, inp.h[i], inp.h[j]);
-        let e = dx / r;
         let (vi, vj) = (inp.v[i], inp.v[j]);
         let vbar = (vi + vj) * 0.5;
         GsphPair {
