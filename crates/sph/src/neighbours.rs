@@ -5,7 +5,8 @@
 //! (only the nearest image of a particle is ever considered).
 //!
 //! [`build_lists`] bins the particles into a [`CellGrid`] whose cell edge is a fraction of a
-//! low quantile of the radii, and each particle visits only the cells within its own radius,
+//! low quantile of the radii (of the radii given to the last [`CellGrid::build_for`], if any),
+//! and each particle visits only the cells within its own radius,
 //! keeping `j` if `d < r_i`. The pairs with `r_i <= d < r_j` that `j` finds but `i` does not
 //! ("one-way" pairs) are collected on the side, transposed with a counting sort in source order,
 //! and merged into the lists of their targets. Both sides evaluate the same bits for `d` (the
@@ -131,6 +132,9 @@ pub struct CellGrid<const D: usize> {
     chunks: Vec<Slab>,
     /// Scratch for the radius quantile.
     select: Vec<f64>,
+    /// The plan of the last [`CellGrid::build_for`], kept by later builds: particles stay in
+    /// the order of those cells (up to drift) only while the cells stay the same.
+    pinned: Option<Plan>,
     /// Transpose of the one-way pairs: sources giving particle j are
     /// `one_way[one_way_start[j]..one_way_start[j + 1]]`, ascending.
     one_way_start: Vec<usize>,
@@ -165,6 +169,7 @@ impl<const D: usize> CellGrid<D> {
             rad2: Vec::new(),
             chunks: Vec::new(),
             select: Vec::new(),
+            pinned: None,
             one_way_start: Vec::new(),
             one_way_cursor: Vec::new(),
             one_way: Vec::new(),
@@ -187,10 +192,13 @@ impl<const D: usize> CellGrid<D> {
     }
 
     /// Bin particles into the cells [`build_lists`] would use for these radii (to reorder
-    /// particle arrays by [`CellGrid::cell_order`], so that the next lists need no sorting).
+    /// particle arrays by [`CellGrid::cell_order`], so that the next lists need no sorting),
+    /// and keep these cells for the following builds until the next call. Which cells a build
+    /// uses changes only its speed, never its lists.
     pub fn build_for(&mut self, x: &[Vector<D>], radius: &[f64], domain: &Domain<D>) {
         let rmax = radius.iter().fold(0.0f64, |a, &r| a.max(r));
         let plan = Plan::choose(radius, rmax, &mut self.select);
+        self.pinned = Some(plan);
         self.bin(x, plan.edge, domain);
     }
 
@@ -1023,7 +1031,9 @@ fn build_lists_with<const D: usize>(
         rmin = rmin.min(r);
         rmax = rmax.max(r);
     }
-    let plan = plan.unwrap_or_else(|| Plan::choose(radius, rmax, &mut grid.select));
+    let plan = plan
+        .or(grid.pinned)
+        .unwrap_or_else(|| Plan::choose(radius, rmax, &mut grid.select));
     grid.bin(x, plan.edge, domain);
     grid.rad2.clear();
     grid.rad2
@@ -2003,6 +2013,25 @@ mod tests {
                 .enumerate()
                 .all(|(s, &i)| s == i as usize)
         );
+    }
+
+    #[test]
+    fn build_for_pins_the_cells_of_later_builds() {
+        let d = unit_box::<3>([true, false, true]);
+        let (x, _) = cloud(2000, &d, 0.04, 83, true);
+        let r = spread(2000, 0.2, 2.0, 84);
+        let mut grid = CellGrid::new();
+        grid.build_for(&x, &r, &d);
+        let dims = grid.dims();
+        // radii grown by half would choose coarser cells on their own
+        let large: Vec<f64> = r.iter().map(|&v| v * 1.5).collect();
+        let (fresh, _) = check(&x, &large, &d);
+        assert_ne!(fresh.dims(), dims);
+        // after build_for the cells stay, and the lists are still the exact relation
+        let mut nl = NeighbourList::default();
+        build_lists(&mut grid, &x, &large, &d, &mut nl);
+        assert_eq!(grid.dims(), dims);
+        assert_same(&nl, &brute_force(&x, &large, &d));
     }
 
     #[test]
