@@ -28,8 +28,8 @@ pub struct KernelGradient<'a, K> {
     pub scale: &'a [KernelScale],
 }
 
-/// (1/h, sigma h^-(d+1), sigma h^-d) of one particle's h: W = [2] w(r [0]) and
-/// dW/dr = [1] w'(r [0]) without a division per pair.
+/// `s = [1/h, sigma h^-(d+1), sigma h^-d]` of one particle's h, so that pair loops take
+/// W = s[2] w(r s[0]) and dW/dr = s[1] w'(r s[0]) without dividing by h.
 pub type KernelScale = [f64; 3];
 
 /// [`KernelScale`] at h.
