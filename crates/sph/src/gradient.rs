@@ -136,6 +136,25 @@ pub fn invert_tau<const D: usize>(tau: &Matrix<D>, h: f64) -> Option<(Matrix<D>,
     kappa.is_finite().then(|| (inv * s, kappa))
 }
 
+/// The kernel operator's terms over the candidates within h: `(j, m_j w'(r_j s[0]) dx_j / r_j)`,
+/// whose sum times `s[1]` ([`KernelScale`]) is `sum_j m_j grad_i W_ij`. Shared by
+/// [`kernel_grad_v`] and [`moments`], so that both form grad v bit for bit alike.
+#[inline(always)]
+fn kernel_terms<'a, K: Kernel, const D: usize>(
+    kernel: &'a K,
+    near: &'a [crate::smoothing::Near<D>],
+    inv_h: f64,
+    m: &'a [f64],
+) -> impl Iterator<Item = (usize, Vector<D>)> + 'a {
+    near.iter().filter_map(move |n| {
+        let q = n.r * inv_h;
+        (n.r > 0.0 && q < 1.0).then(|| {
+            let j = n.j as usize;
+            (j, n.dx * (m[j] * kernel.shape::<D>(q).1 / n.r))
+        })
+    })
+}
+
 /// grad v of particle i with the kernel operator, exactly as [`moments`] forms it; `near` may
 /// hold candidates beyond h (they are skipped).
 pub fn kernel_grad_v<K: Kernel, const D: usize>(
@@ -150,13 +169,7 @@ pub fn kernel_grad_v<K: Kernel, const D: usize>(
     let [inv_h, nh, _] = kernel_scale::<K, D>(kernel, h);
     let v_i = v[i];
     let mut gv = Matrix::<D>::zeros();
-    for n in near {
-        let q = n.r * inv_h;
-        if !(n.r > 0.0 && q < 1.0) {
-            continue;
-        }
-        let j = n.j as usize;
-        let g = n.dx * (m[j] * kernel.shape::<D>(q).1 / n.r);
+    for (j, g) in kernel_terms(kernel, near, inv_h, m) {
         gv += (v[j] - v_i) * g.transpose();
     }
     gv * (nh / rho_i)
@@ -195,7 +208,7 @@ pub fn moments<K: Kernel, const D: usize>(
         );
         // Every sum is linear in the weights: their common factor sigma h^-d (and 1/rho_i
         // for i-IA) is applied once at the end rather than per pair.
-        let inv_h = 1.0 / h;
+        let [inv_h, _, norm] = kernel_scale::<K, D>(kernel, h);
         for n in near.iter().filter(|n| n.r < h) {
             let j = n.j as usize;
             let vol = match weights {
@@ -210,8 +223,8 @@ pub fn moments<K: Kernel, const D: usize>(
             gv += (v[j] - v_i) * wdr.transpose();
         }
         let c = match weights {
-            TauWeights::Neighbour => kernel.norm::<D>(h),
-            _ => kernel.norm::<D>(h) / rho_i,
+            TauWeights::Neighbour => norm,
+            _ => norm / rho_i,
         };
         let (tau, gr, gp, gv) = (tau * c, gr * c, gp * c, gv * c);
         if let Some((inv, kappa)) = invert_tau(&tau, h) {
@@ -243,13 +256,7 @@ pub fn moments<K: Kernel, const D: usize>(
         Vector::<D>::zeros(),
         Matrix::<D>::zeros(),
     );
-    for n in near {
-        let q = n.r * inv_h;
-        if !(n.r > 0.0 && q < 1.0) {
-            continue;
-        }
-        let j = n.j as usize;
-        let gm = n.dx * (m[j] * kernel.shape::<D>(q).1 / n.r);
+    for (j, gm) in kernel_terms(kernel, near, inv_h, m) {
         grad_rho += gm;
         grad_pr += gm * (p[j] / rho[j] - pr_i);
         grad_v += (v[j] - v_i) * gm.transpose();

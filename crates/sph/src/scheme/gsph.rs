@@ -54,7 +54,8 @@ impl<L, const D: usize> Formulation<D> for Gsph<'_, L> {
     }
 }
 
-/// Reconstructed states and the exact Riemann solution of the pair (i, j), in i's frame.
+/// Reconstructed states and the exact Riemann solution of the pair (i, j), in i's frame
+/// (`e = dx / r`, passed with `1 / r` as the record computed them).
 #[inline(always)]
 fn solve_pair<L: Limiter, const D: usize>(
     lim: &L,
@@ -62,10 +63,9 @@ fn solve_pair<L: Limiter, const D: usize>(
     i: usize,
     j: usize,
     dx: &crate::domain::Vector<D>,
-    r: f64,
+    inv_r: f64,
     e: &Vector<D>,
 ) -> PairStar {
-    let inv_r = 1.0 / r;
     let (ci, cj) = (inp.c[i], inp.c[j]);
     // right state = i, left state = j (e points from j to i)
     let mut right = Primitive {
@@ -169,8 +169,9 @@ impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
         if !(r > 0.0) {
             return Self::EMPTY; // no axis for the Riemann problem (never gathered)
         }
-        let e = dx * (1.0 / r);
-        let star = solve_pair(&self.limiter, inp, i, j, &dx, r, &e);
+        let inv_r = 1.0 / r;
+        let e = dx * inv_r;
+        let star = solve_pair(&self.limiter, inp, i, j, &dx, inv_r, &e);
         let (gi, gj) = grad.pair(i, j, &dx, r, inp.h[i], inp.h[j]);
         let (vi, vj) = (inp.v[i], inp.v[j]);
         let vbar = (vi + vj) * 0.5;
