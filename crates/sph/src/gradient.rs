@@ -7,17 +7,10 @@ use crate::kernel::Kernel;
 /// `(∇_i W_ij(h_i), ∇_i W_ij(h_j))`. `dx = r_i - r_j` (minimum image), `r = |dx|`.
 ///
 /// Pair terms built from these are antisymmetric as long as `pair(j, i)` returns the negated,
-/// swapped result of `pair(i, j)`, which every implementation must guarantee.
+/// swapped result of `pair(i, j)`, which every implementation must guarantee. The smoothing
+/// lengths come from the implementation's per-particle [`KernelScale`].
 pub trait PairGradient<const D: usize>: Sync {
-    fn pair(
-        &self,
-        i: usize,
-        j: usize,
-        dx: &Vector<D>,
-        r: f64,
-        hi: f64,
-        hj: f64,
-    ) -> (Vector<D>, Vector<D>);
+    fn pair(&self, i: usize, j: usize, dx: &Vector<D>, r: f64) -> (Vector<D>, Vector<D>);
 }
 
 /// The analytic kernel gradient, dW/dr e_ij, with each particle's [`KernelScale`] computed once
@@ -41,15 +34,7 @@ pub fn kernel_scale<K: Kernel, const D: usize>(kernel: &K, h: f64) -> KernelScal
 
 impl<K: Kernel, const D: usize> PairGradient<D> for KernelGradient<'_, K> {
     #[inline(always)]
-    fn pair(
-        &self,
-        i: usize,
-        j: usize,
-        dx: &Vector<D>,
-        r: f64,
-        _hi: f64,
-        _hj: f64,
-    ) -> (Vector<D>, Vector<D>) {
+    fn pair(&self, i: usize, j: usize, dx: &Vector<D>, r: f64) -> (Vector<D>, Vector<D>) {
         if r == 0.0 {
             return (Vector::<D>::zeros(), Vector::<D>::zeros());
         }
@@ -74,15 +59,7 @@ pub struct IaGradient<'a, K, const D: usize> {
 
 impl<K: Kernel, const D: usize> PairGradient<D> for IaGradient<'_, K, D> {
     #[inline(always)]
-    fn pair(
-        &self,
-        i: usize,
-        j: usize,
-        dx: &Vector<D>,
-        r: f64,
-        _hi: f64,
-        _hj: f64,
-    ) -> (Vector<D>, Vector<D>) {
+    fn pair(&self, i: usize, j: usize, dx: &Vector<D>, r: f64) -> (Vector<D>, Vector<D>) {
         let side = |k: usize| {
             let (m, s) = (&self.moments[k], &self.scale[k]);
             let (w, dw) = self.kernel.shape::<D>(r * s[0]);

@@ -95,7 +95,7 @@ impl<const D: usize> Scheme<D> for Disph {
         let mut work = 0.0;
         for_pairs(inp, i, |j, dx, r| {
             acc.pairs += 1;
-            let (gi, gj) = grad.pair(i, j, &dx, r, hi, inp.h[j]);
+            let (gi, gj) = grad.pair(i, j, &dx, r);
             let (mj, uj, pj) = (inp.m[j], inp.u[j], inp.p[j]);
             let f_ij = 1.0 - gam_i / (mj * uj);
             let f_ji = 1.0 - inp.disph_gamma[j] / (inp.m[i] * ui);

@@ -172,7 +172,7 @@ impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
         let inv_r = 1.0 / r;
         let e = dx * inv_r;
         let star = solve_pair(&self.limiter, inp, i, j, &dx, inv_r, &e);
-        let (gi, gj) = grad.pair(i, j, &dx, r, inp.h[i], inp.h[j]);
+        let (gi, gj) = grad.pair(i, j, &dx, r);
         let (vi, vj) = (inp.v[i], inp.v[j]);
         let vbar = (vi + vj) * 0.5;
         GsphPair {

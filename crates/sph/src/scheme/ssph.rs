@@ -60,7 +60,7 @@ impl<const D: usize> Pairwise<D> for Ssph<'_> {
         n: &Near<D>,
     ) -> SsphPair<D> {
         let (j, dx, r) = (n.j as usize, n.dx, n.r);
-        let (gi, gj) = grad.pair(i, j, &dx, r, inp.h[i], inp.h[j]);
+        let (gi, gj) = grad.pair(i, j, &dx, r);
         let vij = inp.v[i] - inp.v[j];
         let w = if r > 0.0 { vij.dot(&dx) / r } else { 0.0 };
         let (pi_term, pj_term) = (self.pterm[i], self.pterm[j]);
