@@ -11,7 +11,8 @@
 //! * are consistent on linear data, `phi(a, a) = a`.
 //!
 //! With the shift `delta <= 1/2` of [`reconstruct`] the reconstructed values therefore stay
-//! between `q_j` and `q_i`, so no new extrema appear.
+//! between `q_j` and `q_i`, so no new extrema appear. [`reconstruct`] also keeps the two states
+//! from crossing (see there for why).
 //!
 //! The guard `a * b <= 0` is evaluated in floating point: a pair whose product underflows to
 //! zero (|ab| below about 1e-308) is treated as an extremum, i.e. first order for that quantity.
@@ -115,11 +116,22 @@ impl Limiter for Superbee {
 /// Reconstructed pair states at the interface (physics.md §4.3): right (i) side q_R = q_i - delta_i*phi(dq, s_i),
 /// left (j) side q_L = q_j + delta_j*phi(dq, s_j), dq = q_i - q_j, with delta clamped to [0, 0.5].
 ///
-/// A NaN delta counts as 0 (first order for that side). The results are also clamped to the
-/// closed interval between `q_i` and `q_j`, which the exact arithmetic guarantees anyway; the
-/// clamp only removes rounding overshoots such as `q_i - (q_i - q_j) != q_j` when the two
-/// values differ greatly in magnitude. NaN inputs propagate (they are never clamped away).
-/// [`FirstOrder`] returns `(q_i, q_j)` exactly.
+/// A NaN delta counts as 0 (first order for that side). The results are clamped to the closed
+/// interval between `q_i` and `q_j`, which the exact arithmetic guarantees anyway; that clamp
+/// only removes rounding overshoots such as `q_i - (q_i - q_j) != q_j` when the two values differ
+/// greatly in magnitude.
+///
+/// If the two states then cross (`(q_R - q_L)(q_i - q_j) < 0`), both become their mean, so the
+/// Riemann problem sees no jump instead of an inverted one. Van Albada, van Leer and superbee
+/// (`|phi|` up to about 1.2 and 2 times `|dq|`) cross when both particles' slopes are steeper
+/// than the pair difference; the inverted jump solves a compression as a rarefaction. At the
+/// edge of the Sedov deposit (P jumping by eight decades) that turned a cold particle's heating
+/// into a `p* dV` cooling larger than its whole u, which went negative at step 2 at 64^3 with van
+/// Leer. Minmod (`|phi| <= |dq|`) never crosses. The mean of the two states is symmetric under
+/// (i, j) swaps and negations, so pair terms stay antisymmetric.
+///
+/// NaN inputs propagate (they are never clamped away). [`FirstOrder`] returns `(q_i, q_j)`
+/// exactly.
 #[inline(always)]
 pub fn reconstruct<L: Limiter>(
     lim: &L,
@@ -138,7 +150,12 @@ pub fn reconstruct<L: Limiter>(
     let dj = clamp_delta(delta_j);
     let q_r = between(qi - di * lim.phi(dq, si), qi, qj);
     let q_l = between(qj + dj * lim.phi(dq, sj), qi, qj);
-    (q_r, q_l)
+    if (q_r - q_l) * dq < 0.0 {
+        let m = 0.5 * (q_r + q_l);
+        (m, m)
+    } else {
+        (q_r, q_l)
+    }
 }
 
 /// `delta` clamped to [0, 1/2]; NaN gives 0.
@@ -444,6 +461,12 @@ mod tests {
                 "{name}: qi = {qi}, qj = {qj}, si = {si}, sj = {sj}, delta = ({di}, {dj}) \
                  gives q_R = {qr}, q_L = {ql}"
             );
+            // The jump the Riemann problem sees never has the opposite sign of the pair's.
+            assert!(
+                (qr - ql) * dq >= 0.0,
+                "{name}: qi = {qi}, qj = {qj}, si = {si}, sj = {sj}, delta = ({di}, {dj}) \
+                 gives crossing states q_R = {qr}, q_L = {ql}"
+            );
         }
     }
 
@@ -457,12 +480,46 @@ mod tests {
     }
 
     #[test]
-    fn rounding_overshoot_is_clamped() {
-        // q_i - (q_i - q_j) rounds to 0 here, below q_j: the clamp must keep q_R >= q_j > 0.
+    fn crossing_states_meet_at_their_mean() {
+        // Slopes ten times the pair difference: van Albada, van Leer and superbee carry q_R
+        // below q_L (superbee all the way: q_R rounds to 0 and is clamped to q_j, q_L = q_i).
+        // Both become their mean; minmod reaches the pair mean without crossing.
         let (qi, qj) = (1.0, 1e-20);
-        let (qr, ql) = reconstruct(&Superbee, qi, qj, 10.0, 10.0, 0.5, 0.5);
-        assert!(qr >= qj && ql <= qi, "{qr} {ql}");
-        assert_eq!(qr, qj);
+        for (name, (qr, ql)) in [
+            ("minmod", reconstruct(&Minmod, qi, qj, 10.0, 10.0, 0.5, 0.5)),
+            (
+                "van-albada",
+                reconstruct(&VanAlbada, qi, qj, 10.0, 10.0, 0.5, 0.5),
+            ),
+            (
+                "van-leer",
+                reconstruct(&VanLeer, qi, qj, 10.0, 10.0, 0.5, 0.5),
+            ),
+            (
+                "superbee",
+                reconstruct(&Superbee, qi, qj, 10.0, 10.0, 0.5, 0.5),
+            ),
+        ] {
+            assert_eq!(qr, ql, "{name}");
+            assert!((qr - 0.5).abs() < 1e-15, "{name}: {qr}");
+        }
+        // One state past the pair mean but not past the other state is left alone: van Leer
+        // moves q_R by 0.5 phi(1, 3) = 0.75 and q_L by 0.5 phi(1, 0.1) = 1/11.
+        let (qr, ql) = reconstruct(&VanLeer, 1.0, 0.0, 3.0, 0.1, 0.5, 0.5);
+        assert!(
+            (qr - 0.25).abs() < 1e-15 && (ql - 1.0 / 11.0).abs() < 1e-15,
+            "{qr} {ql}"
+        );
+        // Antisymmetric under the swap and under negation, bit for bit.
+        let (r1, l1) = reconstruct(&Superbee, 0.3, 2.0, -5.0, -4.0, 0.5, 0.4);
+        let (r2, l2) = reconstruct(&Superbee, 2.0, 0.3, 4.0, 5.0, 0.4, 0.5);
+        let (r3, l3) = reconstruct(&Superbee, -0.3, -2.0, 5.0, 4.0, 0.5, 0.4);
+        assert!(r1 < 2.0 && r1 == l1, "{r1} {l1}");
+        assert_eq!((r1.to_bits(), l1.to_bits()), (l2.to_bits(), r2.to_bits()));
+        assert_eq!(
+            ((-r1).to_bits(), (-l1).to_bits()),
+            (r3.to_bits(), l3.to_bits())
+        );
     }
 
     #[test]

@@ -219,3 +219,41 @@ fn total_energy_is_conserved_to_the_integrators_tolerance() {
         );
     }
 }
+
+/// Every second-order limiter must survive the deposit's edge, where P jumps by eight decades
+/// between neighbours. Before the crossing rule of `sph::limiter::reconstruct` (docs/methods.md
+/// §6.2) superbee drove a cold particle's u negative at step 1 at every n from 12 to 64, and van
+/// Leer at step 2 at 64^3; at n = 12, to t = 0.002 (5 steps), all four now run, and no particle
+/// ends colder than the ambient gas it started as (the blast only heats).
+#[test]
+fn every_limiter_survives_the_deposit_edge() {
+    let s = Sedov::default();
+    let u0 = s.p_ambient / ((s.gamma - 1.0) * s.rho0);
+    for limiter in [
+        LimiterKind::Minmod,
+        LimiterKind::VanAlbada,
+        LimiterKind::VanLeer,
+        LimiterKind::Superbee,
+    ] {
+        let cfg = SolverConfig {
+            scheme: SchemeKind::Gsph,
+            limiter: Some(limiter),
+            ..Default::default()
+        };
+        let scene = s.scene(12).unwrap();
+        let mut sim = Simulation::new(scene.particles, scene.domain, scene.gamma, &cfg).unwrap();
+        if let Err(f) = sim.advance_to(0.002, &mut |_| {}) {
+            panic!("{limiter}: failed at {f}");
+        }
+        let u_min = sim
+            .snapshot()
+            .u
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            u_min > 0.99 * u0,
+            "{limiter}: u_min {u_min} against ambient {u0}"
+        );
+    }
+}
