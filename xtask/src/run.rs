@@ -439,16 +439,15 @@ impl Dirs {
 }
 
 /// Rough bytes per particle of a run (state, neighbour lists, pair records), above measured
-/// peak RSS: SSPH 3.5 KB in 2D with 32 neighbours (KH n = 512); in 3D with 128 (da1fd35)
-/// SSPH 14.4 KB (Sedov 64^3), GSPH 15.3-15.7 KB (blob n = 4, Sedov 32^3) and DISPH 9.7 KB
-/// (blob n = 4: no stored pair records). GSPH in 2D keeps an older, larger factor.
+/// peak RSS. 2D with 32 neighbours (KH n = 512, t_end 0.02, 1 thread): SSPH 3.35 KB, GSPH
+/// 3.62 KB, DISPH 2.32 KB. 3D with 128 (da1fd35): SSPH 14.4 KB (Sedov 64^3), GSPH 15.3-15.7 KB
+/// (blob n = 4, Sedov 32^3) and DISPH 9.7 KB (blob n = 4). DISPH stores no pair records.
 fn bytes_per_particle(dim: usize, scheme: SchemeKind, neighbours: f64) -> f64 {
     let per_neighbour = if dim == 3 { 130.0 } else { 100.0 };
-    let scheme_factor = match (scheme, dim) {
-        (SchemeKind::Gsph, 3) => 1.15,
-        (SchemeKind::Gsph, _) => 1.9,
-        (SchemeKind::Disph, 3) => 0.75,
-        _ => 1.0,
+    let scheme_factor = match scheme {
+        SchemeKind::Gsph => 1.15,
+        SchemeKind::Disph => 0.75,
+        SchemeKind::Ssph => 1.0,
     };
     400.0 + neighbours * per_neighbour * scheme_factor
 }
