@@ -222,9 +222,9 @@ fn total_energy_is_conserved_to_the_integrators_tolerance() {
 
 /// Every second-order limiter must survive the deposit's edge, where P jumps by eight decades
 /// between neighbours. Before the crossing rule of `sph::limiter::reconstruct` (docs/methods.md
-/// §6.2) superbee drove a cold particle's u negative at step 1 at every n from 12 to 64, and van
-/// Leer at step 2 at 64^3; at n = 12, to t = 0.002 (5 steps), all four now run, and no particle
-/// ends colder than the ambient gas it started as (the blast only heats).
+/// §6.2) superbee drove a cold particle's u negative at step 1 at each n tried (12, 16, 24, 32,
+/// 64), and van Leer at step 2 at 64^3; at n = 12, to t = 0.002 (5 steps), all four now run, and
+/// no particle ends colder than the ambient gas it started as (the blast only heats).
 #[test]
 fn every_limiter_survives_the_deposit_edge() {
     let s = Sedov::default();
