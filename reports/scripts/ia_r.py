@@ -96,7 +96,8 @@ def main():
                 for q in range(3):
                     tau[p][q] += m[j] / rho[j] * d[p] * d[q] * wij
                     cov[p][q] += m[j] / rho[i] * d[p] * d[q] * wij
-        big_r = [[sum(inv3(tau)[p][k] * cov[k][q] for k in range(3)) for q in range(3)]
+        inv = inv3(tau)
+        big_r = [[sum(inv[p][k] * cov[k][q] for k in range(3)) for q in range(3)]
                  for p in range(3)]
         ev = ", ".join(f"{e:.3f}" for e in eigenvalues(big_r))
         line = (f"particle {i}: x = ({x[i]:.3f}, {y[i]:.3f}, {z[i]:.3f}), rho {rho[i]:.4g}, "
