@@ -633,7 +633,7 @@ impl<const D: usize> Simulation<D> {
                     self.balsara[i] = balsara;
                 }
             }
-            self.keep_interacting(S::PAIRWISE);
+            self.keep_interacting();
             return Ok(());
         }
         let i = self
@@ -656,30 +656,13 @@ impl<const D: usize> Simulation<D> {
 
     /// Drop the candidates that do not interact at the solved h (r >= max(h_i, h_j)): every
     /// later pass filters on exactly that, so they see the same pairs in the same order.
-    /// `count_pairs` for a [`Pairwise`](crate::scheme::Pairwise) force pass.
-    fn keep_interacting(&mut self, count_pairs: bool) {
-        let h = &self.h;
-        let parts = self.pairs.parts();
+    /// The unordered pairs are counted on the way, for a [`Pairwise`](crate::scheme::Pairwise)
+    /// force pass.
+    fn keep_interacting(&mut self) {
+        let (h, pairs) = (&self.h, &mut self.pairs);
         self.pool.install(|| {
-            parts
-                .into_par_iter()
-                .with_min_len(128)
-                .enumerate()
-                .for_each(|(i, (slots, len))| {
-                    let hi = h[i];
-                    let mut k = 0;
-                    // unconditional copy and counted keep: no branch on the (random) test
-                    for e in 0..*len as usize {
-                        let n = slots[e];
-                        slots[k] = n;
-                        k += (n.r < hi.max(h[n.j as usize])) as usize;
-                    }
-                    *len = k as u32;
-                });
+            pairs.retain(|i, n| n.r < h[i].max(h[n.j as usize]));
         });
-        if count_pairs {
-            self.pairs.count_pairs();
-        }
     }
 
     /// Whether the viscosity uses the Balsara switch.

@@ -3,6 +3,7 @@
 use crate::domain::{Domain, Vector};
 use crate::kernel::{Kernel, ball_factor};
 use crate::neighbours::NeighbourList;
+use rayon::prelude::*;
 
 /// Floor of the grad-h Omega = 1/f (see [`Density::gradh`]).
 pub const OMEGA_MIN: f64 = 0.2;
@@ -101,23 +102,46 @@ impl<const D: usize> PairList<D> {
         self.parts()
     }
 
-    /// Count the unordered pairs: i's entries with j > i (the tail of its ascending list) will
-    /// get the consecutive numbers from `upper_start[i]` (see [`PairIds`]). Call after the
-    /// lengths are final.
-    pub fn count_pairs(&mut self) {
+    /// Keep, in order, i's entries with `keep(i, entry)` (in parallel over particles, on the
+    /// current rayon pool), and count the unordered pairs: i's kept entries with j > i (the
+    /// tail of its ascending list) will get the consecutive numbers from `upper_start[i]`
+    /// (see [`PairIds`]). The count is taken in the same pass, while i's entries are in cache:
+    /// a later sequential search of every list was 3 % of a one-thread Sedov 32^3 run, all
+    /// of it on the main thread.
+    pub fn retain(&mut self, keep: impl Fn(usize, &Near<D>) -> bool + Sync) {
         let n = self.len();
-        self.upper_start.resize(n + 1, 0);
+        let mut upper = std::mem::take(&mut self.upper_start);
+        upper.resize(n + 1, 0);
+        upper[n] = 0;
+        let parts = self.parts();
+        parts
+            .into_par_iter()
+            .zip(&mut upper[..n])
+            .with_min_len(128)
+            .enumerate()
+            .for_each(|(i, ((slots, len), up))| {
+                let (mut k, mut lower) = (0, 0);
+                // unconditional copy and counted keep: no branch on the (random) test
+                for e in 0..*len as usize {
+                    let n = slots[e];
+                    slots[k] = n;
+                    let kept = keep(i, &n) as usize;
+                    k += kept;
+                    lower += kept & ((n.j as usize) < i) as usize;
+                }
+                *len = k as u32;
+                *up = k - lower;
+            });
+        // exclusive prefix sum of the counts, in particle order (upper[n] becomes the total)
         let mut total = 0;
-        for i in 0..n {
-            self.upper_start[i] = total;
-            let of = self.of(i);
-            total += of.len() - of.partition_point(|e| (e.j as usize) < i);
+        for u in upper.iter_mut() {
+            (*u, total) = (total, total + *u);
         }
-        self.upper_start[n] = total;
-        assert!(total <= u32::MAX as usize, "too many pairs");
+        assert!(upper[n] <= u32::MAX as usize, "too many pairs");
+        self.upper_start = upper;
     }
 
-    /// Number of unordered pairs (after [`PairList::count_pairs`]).
+    /// Number of unordered pairs (after [`PairList::retain`]).
     pub fn pair_count(&self) -> usize {
         self.upper_start.last().copied().unwrap_or(0)
     }
@@ -143,9 +167,9 @@ impl<const D: usize> PairList<D> {
     }
 }
 
-/// Per slot of a [`PairList`], the number of its unordered pair: i's entries with j > i get
-/// the consecutive numbers from `upper_start[i]`, each entry with j < i the number of its twin
-/// in j's list.
+/// Per slot of a [`PairList`] whose j < i, the number of its unordered pair, i.e. of its twin
+/// in j's list. Entries with j > i need none: they are numbered consecutively from
+/// `upper_start[i]` ([`PairList::upper_of`]).
 #[derive(Clone, Debug, Default)]
 pub struct PairIds {
     id: Vec<u32>,
@@ -153,36 +177,32 @@ pub struct PairIds {
 }
 
 impl PairIds {
-    /// Number the pairs of `pairs` (after [`PairList::count_pairs`]). One pass in i order: the
-    /// entries with i < j of j's list (ascending) are met in list order, so a cursor per
-    /// particle finds each twin without a search.
+    /// Number the pairs of `pairs` (after [`PairList::retain`]). One pass in i order over the
+    /// entries with j > i only: each is the twin of an entry with i < j of j's list, whose
+    /// entries with index below j lead its ascending list and are met here in list order, so
+    /// a cursor per particle finds each twin without a search.
     pub fn number<const D: usize>(&mut self, pairs: &PairList<D>) {
         let n = pairs.len();
         self.id.resize(pairs.near.len(), 0);
         let cursor = &mut self.cursor;
         cursor.clear();
         cursor.extend_from_slice(&pairs.offsets[..n]);
-        let mut id = 0u32;
         for i in 0..n {
-            let s = pairs.offsets[i];
-            for (k, e) in pairs.of(i).iter().enumerate() {
+            let (upper, start) = pairs.upper_of(i);
+            for (k, e) in upper.iter().enumerate() {
                 let j = e.j as usize;
-                if j > i {
-                    self.id[s + k] = id;
-                    self.id[cursor[j]] = id;
-                    cursor[j] += 1;
-                    id += 1;
-                }
+                self.id[cursor[j]] = (start + k) as u32;
+                cursor[j] += 1;
             }
         }
-        debug_assert_eq!(id as usize, pairs.pair_count());
     }
 
-    /// Pair numbers of i's entries, aligned with [`PairList::of`].
+    /// Pair numbers of i's entries with j < i, aligned with the head of [`PairList::of`].
     #[inline(always)]
-    pub fn of<const D: usize>(&self, pairs: &PairList<D>, i: usize) -> &[u32] {
+    pub fn lower_of<const D: usize>(&self, pairs: &PairList<D>, i: usize) -> &[u32] {
         let s = pairs.offsets[i];
-        &self.id[s..s + pairs.len[i] as usize]
+        let lower = pairs.len[i] as usize - (pairs.upper_start[i + 1] - pairs.upper_start[i]);
+        &self.id[s..s + lower]
     }
 }
 
@@ -395,5 +415,67 @@ mod tests {
         for &kind in KernelKind::ALL {
             with_kernel!(kind, |k| lattice_check(&k, kind.name()));
         }
+    }
+
+    /// `retain` keeps the right entries in order and counts the pairs as a search of the
+    /// lists would; every entry with j < i is numbered as its twin in j's list.
+    #[test]
+    fn retained_pairs_are_counted_and_twins_numbered() {
+        let mut rng = crate::rng::Lcg(11);
+        let n = 700;
+        let x: Vec<Vector<2>> = (0..n)
+            .map(|_| Vector::<2>::new(rng.next_f64(), rng.next_f64()))
+            .collect();
+        let search: Vec<f64> = (0..n).map(|_| 0.08 + 0.08 * rng.next_f64()).collect();
+        let h: Vec<f64> = search
+            .iter()
+            .map(|s| s * (0.6 + 0.4 * rng.next_f64()))
+            .collect();
+        let domain = Domain::periodic(Vector::<2>::zeros(), Vector::<2>::repeat(1.0));
+        let mut grid = CellGrid::new();
+        let mut list = NeighbourList::default();
+        build_lists(&mut grid, &x, &search, &domain, &mut list);
+        let mut pairs = PairList::default();
+        for (i, (slots, len)) in pairs.layout(&list).into_iter().enumerate() {
+            *len = gather_into(i, &x, &list, &domain, slots) as u32;
+        }
+        let keep = |i: usize, e: &Near<2>| e.r < h[i].max(h[e.j as usize]);
+        let mut expect = Vec::new();
+        let mut buf = Vec::new();
+        for i in 0..n {
+            gather(i, &x, &list, &domain, &mut buf);
+            expect.push(
+                buf.iter()
+                    .filter(|e| keep(i, e))
+                    .map(|e| e.j)
+                    .collect::<Vec<_>>(),
+            );
+        }
+        pairs.retain(keep);
+        let mut upper_total = 0;
+        for (i, expect) in expect.iter().enumerate() {
+            let kept: Vec<u32> = pairs.of(i).iter().map(|e| e.j).collect();
+            assert_eq!(&kept, expect, "particle {i}");
+            let (upper, start) = pairs.upper_of(i);
+            assert_eq!(start, upper_total);
+            assert!(upper.iter().all(|e| e.j as usize > i));
+            upper_total += upper.len();
+        }
+        assert_eq!(pairs.pair_count(), upper_total);
+        assert!(upper_total > 5 * n, "{upper_total} pairs: too few to test");
+        let mut ids = PairIds::default();
+        ids.number(&pairs);
+        let mut lower_total = 0;
+        for i in 0..n {
+            let lower = ids.lower_of(&pairs, i);
+            lower_total += lower.len();
+            for (e, &id) in pairs.of(i).iter().zip(lower) {
+                let j = e.j as usize;
+                assert!(j < i);
+                let (upper, start) = pairs.upper_of(j);
+                assert_eq!(upper[id as usize - start].j as usize, i, "pair ({j}, {i})");
+            }
+        }
+        assert_eq!(lower_total, upper_total);
     }
 }

@@ -26,7 +26,6 @@ pub struct Disph {
 /// Gamma_i = [(h/(d n)) dq/dh] / [1 + (h/(d n)) dn/dh].
 impl<const D: usize> Formulation<D> for Disph {
     const VISCOUS: bool = true;
-    const PAIRWISE: bool = false;
 
     #[inline(always)]
     fn density<K: Kernel>(

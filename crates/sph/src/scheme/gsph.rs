@@ -41,7 +41,6 @@ pub struct Gsph<'a, L> {
 /// for (`gsph_gradh`), and then as SSPH keeps them. None of it depends on the limiter.
 impl<L, const D: usize> Formulation<D> for Gsph<'_, L> {
     const VISCOUS: bool = false;
-    const PAIRWISE: bool = true;
 
     fn keeps_gradh(cfg: &SolverConfig) -> bool {
         cfg.gsph_gradh && gradh_under_gradient(cfg)

@@ -55,8 +55,6 @@ pub struct DensityOut {
 pub trait Formulation<const D: usize> {
     /// The forces carry the artificial viscosity (and so the Balsara switch).
     const VISCOUS: bool;
-    /// The force pass is [`Pairwise`]: it needs the unordered pairs counted.
-    const PAIRWISE: bool;
 
     /// Solve i's smoothing length on its candidates `near` and take the scheme's density sums
     /// at the solved h (by default the mass density, [`mass_density`]).
@@ -274,9 +272,15 @@ pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
             .into_par_iter()
             .with_min_len(128)
             .map(|i| {
-                let entries = pairs.of(i).iter().zip(ids.of(pairs, i));
-                let it = entries.map(|(e, &id)| (e, &recs[id as usize], e.j as usize > i));
-                scheme.gather(inp, i, it)
+                // list order: the entries with j < i lead, their records found by number;
+                // i's own records follow, consecutive
+                let (upper, start) = pairs.upper_of(i);
+                let lower = pairs.of(i)[..pairs.of(i).len() - upper.len()].iter();
+                let lower = lower.zip(ids.lower_of(pairs, i));
+                let lower = lower.map(|(e, &id)| (e, &recs[id as usize], false));
+                let own = &recs[start..start + upper.len()];
+                let own = upper.iter().zip(own).map(|(e, r)| (e, r, true));
+                scheme.gather(inp, i, lower.chain(own))
             })
             .collect_into_vec(out);
     });

@@ -17,7 +17,6 @@ pub struct Ssph<'a> {
 /// Mass-density h constraint, P = (g-1) rho u, grad-h factors kept under the kernel gradient.
 impl<const D: usize> Formulation<D> for Ssph<'_> {
     const VISCOUS: bool = true;
-    const PAIRWISE: bool = true;
 
     fn keeps_gradh(cfg: &SolverConfig) -> bool {
         gradh_under_gradient(cfg)
