@@ -36,6 +36,9 @@ pub struct Progress {
     pub next_stop: usize,
     pub snapshots: Vec<String>,
     pub exact: Vec<String>,
+    /// With `--paraview`: the `.vtu` files written (time, name in paraview/).
+    #[serde(default)]
+    pub paraview: Option<Vec<(f64, String)>>,
     pub series: BTreeMap<String, Vec<(f64, f64)>>,
     /// Solver wall seconds so far.
     pub wall_seconds: f64,

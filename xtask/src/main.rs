@@ -8,6 +8,7 @@ mod figures;
 mod interrupt;
 mod matrix;
 mod measure;
+mod paraview;
 mod record;
 mod run;
 mod snapshot_file;
@@ -136,6 +137,10 @@ struct RunArgs {
     /// `numpy.load(f)["rho"]`). Default: npz above 100,000 particles, else csv.
     #[arg(long, value_enum)]
     format: Option<snapshot_file::Format>,
+    /// Also write each snapshot for ParaView: paraview/KKKK-t<T>.vtu (the particles as
+    /// vertices, every column as point data) and paraview/series.pvd (open this one).
+    #[arg(long)]
+    paraview: bool,
     /// Threads (0 = all cores). Results do not depend on it.
     #[arg(long, default_value_t = 0, allow_negative_numbers = true, value_parser = args::count)]
     threads: usize,
@@ -153,7 +158,7 @@ struct RunArgs {
     /// the checkpoint; only --threads and --checkpoint-every may be given).
     #[arg(long, value_name = "DIR", conflicts_with_all = [
         "problem", "scheme", "gradient", "limiter", "ia_gradh", "gsph_gradh", "kappa_max", "n",
-        "neighbours", "kernel", "t_end", "outputs", "format", "out", "force",
+        "neighbours", "kernel", "t_end", "outputs", "format", "paraview", "out", "force",
     ])]
     resume: Option<PathBuf>,
     /// Test hook: act as if SIGINT arrived during step K.
@@ -272,6 +277,7 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
             t_end: a.t_end,
             outputs: a.outputs,
             format: a.format,
+            paraview: a.paraview,
             threads: a.threads,
             progress: true,
             checkpoint_every: a.checkpoint_every,

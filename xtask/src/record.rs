@@ -102,6 +102,9 @@ pub struct RunRecord {
     /// has an exact solution.
     #[serde(default)]
     pub exact: Vec<String>,
+    /// With `--paraview`: the `.vtu` files in time order, then the `.pvd` series.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub paraview: Vec<String>,
     /// For an interrupted run: the checkpoint that `cargo xtask run --resume DIR` continues.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checkpoint: Option<String>,

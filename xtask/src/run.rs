@@ -12,6 +12,7 @@ use sph::{GradientKind, KernelKind, LimiterKind, SchemeKind, Simulation, SolverC
 
 use crate::checkpoint::{Checkpoint, Header, Progress};
 use crate::interrupt;
+use crate::paraview;
 use crate::record::{
     FailureRecord, RunRecord, RunSpec, code_version, profiles_csv, read_record, write_atomic,
     write_json,
@@ -44,6 +45,8 @@ pub struct RunOptions {
     pub outputs: Option<usize>,
     /// Snapshot file format (None: npz above 100,000 particles, else CSV).
     pub format: Option<Format>,
+    /// Also write ParaView files (`.vtu` per snapshot and a `.pvd` series).
+    pub paraview: bool,
     pub threads: usize,
     /// Show a progress bar (only drawn on a terminal).
     pub progress: bool,
@@ -79,6 +82,7 @@ impl RunOptions {
             t_end: None,
             outputs: None,
             format: None,
+            paraview: false,
             threads: 0,
             progress: false,
             checkpoint_every: None,
@@ -303,6 +307,9 @@ fn output_stem(k: usize, t: f64) -> String {
 }
 
 pub const CHECKPOINT: &str = "checkpoint.bin";
+/// The ParaView files' directory in a run, and their series' name in it.
+const PARAVIEW: &str = "paraview";
+const PVD: &str = "series.pvd";
 
 /// A run's final directory and the staging directory it is written in.
 pub struct Dirs {
@@ -558,6 +565,9 @@ fn run_dim<const D: usize>(
         done = c.header.progress;
         wall = done.wall_seconds;
     }
+    if opts.paraview && done.paraview.is_none() {
+        done.paraview = Some(Vec::new());
+    }
     let mut metrics = Default::default();
     let mut failure = None;
     let mut interrupted = None;
@@ -651,6 +661,19 @@ fn run_dim<const D: usize>(
                 &snapshot_file::encode(&snap, format)?,
             )?;
             done.snapshots.push(rel);
+            if let Some(series) = &mut done.paraview {
+                let file = format!("{stem}.vtu");
+                write_atomic(
+                    &d.staging.join(PARAVIEW).join(&file),
+                    &paraview::vtu_bytes(&snap),
+                )?;
+                series.push((snap.t, file));
+                // rewritten at each output, so that a stopped run's series opens too
+                write_atomic(
+                    &d.staging.join(PARAVIEW).join(PVD),
+                    &paraview::pvd_bytes(series),
+                )?;
+            }
             if let Some(prof) = problem.exact(t_stop, EXACT_SAMPLES) {
                 let rel = format!("exact/{stem}.csv");
                 write_atomic(&d.staging.join(&rel), &profiles_csv(&prof)?)?;
@@ -706,6 +729,18 @@ fn run_dim<const D: usize>(
         git_commit: code_version(),
         snapshots: done.snapshots,
         exact: done.exact,
+        paraview: done
+            .paraview
+            .filter(|s| !s.is_empty())
+            .map(|s| {
+                let mut files: Vec<String> = s
+                    .into_iter()
+                    .map(|(_, f)| format!("{PARAVIEW}/{f}"))
+                    .collect();
+                files.push(format!("{PARAVIEW}/{PVD}"));
+                files
+            })
+            .unwrap_or_default(),
         checkpoint: interrupted.map(|_| CHECKPOINT.to_string()),
         peak_rss_bytes: peak_rss_bytes(),
     };

@@ -341,6 +341,66 @@ fn a_run_interrupted_at_a_random_step_resumes_bit_for_bit_in_1d_2d_and_3d() {
     }
 }
 
+#[test]
+fn paraview_files_are_listed_and_survive_an_interrupt() {
+    let d = scratch("paraview");
+    let base = [
+        "run",
+        "kh",
+        "--n",
+        "16",
+        "--t-end",
+        "0.2",
+        "--outputs",
+        "2",
+        "--paraview",
+    ];
+    let o = run(&[&base[..], &["--out", "whole"]].concat(), &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let o = run(
+        &[&base[..], &["--out", "cut", "--interrupt-at-step", "3"]].concat(),
+        &d,
+    );
+    assert_eq!(code(&o), 130, "{}", stderr(&o));
+    let o = run(&["run", "--resume", "cut"], &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let listed: Vec<String> = record(&d.join("whole"))["paraview"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap().to_string())
+        .collect();
+    let stems: Vec<String> = listed_snapshots(&d.join("whole"))
+        .iter()
+        .map(|s| s.replace("snapshots/", "paraview/").replace(".csv", ".vtu"))
+        .chain(["paraview/series.pvd".to_string()])
+        .collect();
+    assert_eq!(listed, stems);
+    assert_eq!(
+        record(&d.join("cut"))["paraview"],
+        record(&d.join("whole"))["paraview"]
+    );
+    for f in &listed {
+        let (a, b) = (
+            fs::read(d.join("whole").join(f)),
+            fs::read(d.join("cut").join(f)),
+        );
+        assert_eq!(a.unwrap(), b.unwrap(), "{f}");
+    }
+    let pvd = fs::read_to_string(d.join("whole/paraview/series.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet ").count(), listed.len() - 1);
+    // without the flag there is neither the directory nor the field
+    let o = run(
+        &[
+            "run", "kh", "--n", "16", "--t-end", "0.05", "--out", "plain",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(!d.join("plain/paraview").exists());
+    assert!(record(&d.join("plain")).get("paraview").is_none());
+}
+
 /// The header and arrays of a checkpoint, re-sealed with a valid checksum (the same hash as
 /// the writer: FNV-1a over 8-byte words, then the length).
 fn reseal(body: &[u8]) -> Vec<u8> {

@@ -54,6 +54,7 @@ fn record(c: &Case, metrics: &[(&str, f64)], failure: Option<FailureRecord>) -> 
         git_commit: code_version(),
         snapshots: vec![],
         exact: vec![],
+        paraview: vec![],
         checkpoint: None,
         peak_rss_bytes: None,
     }
