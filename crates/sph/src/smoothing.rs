@@ -106,8 +106,8 @@ impl<const D: usize> PairList<D> {
     /// current rayon pool), and count the unordered pairs: i's kept entries with j > i (the
     /// tail of its ascending list) will get the consecutive numbers from `upper_start[i]`
     /// (see [`PairIds`]). The count is taken in the same pass, while i's entries are in cache:
-    /// a later sequential search of every list was 3 % of a one-thread Sedov 32^3 run, all
-    /// of it on the main thread.
+    /// a later sequential search of every list took 3 % of the CPU samples of a two-thread
+    /// Sedov 32^3 run, on the main thread while the workers waited.
     pub fn retain(&mut self, keep: impl Fn(usize, &Near<D>) -> bool + Sync) {
         let n = self.len();
         let mut upper = std::mem::take(&mut self.upper_start);
