@@ -30,13 +30,14 @@ impl<const D: usize> Formulation<D> for Ssph<'_> {
 }
 
 /// One pair's terms, from i's side (i < j): F = gi P_i' + gj P_j' + gbar Pi_ij (P' = f P/rho^2),
-/// the two pressure works, the viscous work and the signal velocity.
+/// each side's pressure work plus the shared viscous work, and the signal velocity. The sums
+/// are taken here, with the gather's operands, so that the record is 6 words instead of 7
+/// (48 bytes in 3D: fewer records straddle two cache lines when gathered by number).
 #[derive(Clone, Copy, Debug)]
 pub struct SsphPair<const D: usize> {
     f: Vector<D>,
     e_i: f64,
     e_j: f64,
-    q: f64,
     s: f64,
 }
 
@@ -46,7 +47,6 @@ impl<const D: usize> Pairwise<D> for Ssph<'_> {
         f: Vector::<D>::from_array_storage(nalgebra::ArrayStorage([[0.0; D]; 1])),
         e_i: 0.0,
         e_j: 0.0,
-        q: 0.0,
         s: 0.0,
     };
 
@@ -67,11 +67,11 @@ impl<const D: usize> Pairwise<D> for Ssph<'_> {
         let bal = 0.5 * (inp.balsara[i] + inp.balsara[j]);
         let pi_ij = self.visc.pi(ci, cj, w, inp.rho[i], inp.rho[j], bal);
         let gbar = (gi + gj) * 0.5;
+        let q = 0.5 * pi_ij * vij.dot(&gbar);
         SsphPair {
             f: gi * pi_term + gj * pj_term + gbar * pi_ij,
-            e_i: pi_term * vij.dot(&gi),
-            e_j: pj_term * vij.dot(&gj),
-            q: 0.5 * pi_ij * vij.dot(&gbar),
+            e_i: pi_term * vij.dot(&gi) + q,
+            e_j: pj_term * vij.dot(&gj) + q,
             s: self.visc.signal(ci, cj, w),
         }
     }
@@ -94,7 +94,7 @@ impl<const D: usize> Pairwise<D> for Ssph<'_> {
                 (-rec.f, rec.e_j)
             };
             acc.a -= f * mj;
-            work += mj * (e + rec.q);
+            work += mj * e;
             // selected, not branched on (vsig >= 2 c_i > 0 ignores the 0)
             acc.vsig = acc.vsig.max(if n.r < hi { rec.s } else { 0.0 });
         }
