@@ -2,6 +2,7 @@
 
 use crate::domain::Vector;
 use crate::kernel::Kernel;
+use crate::smoothing::{Geometry, Near};
 
 /// Replacements for the two kernel gradients of a pair, both taken with respect to r_i:
 /// `(∇_i W_ij(h_i), ∇_i W_ij(h_j))`. `dx = r_i - r_j` (minimum image), `r = |dx|`.
@@ -117,27 +118,33 @@ pub fn invert_tau<const D: usize>(tau: &Matrix<D>, h: f64) -> Option<(Matrix<D>,
 /// whose sum times `s[1]` ([`KernelScale`]) is `sum_j m_j grad_i W_ij`. Shared by
 /// [`kernel_grad_v`] and [`moments`], so that both form grad v bit for bit alike.
 #[inline(always)]
-fn kernel_terms<'a, K: Kernel, const D: usize>(
-    kernel: &'a K,
-    near: &'a [crate::smoothing::Near<D>],
+fn kernel_terms<K: Kernel, const D: usize>(
+    kernel: &K,
+    geo: Geometry<'_, D>,
+    i: usize,
+    near: &[Near],
     inv_h: f64,
-    m: &'a [f64],
-) -> impl Iterator<Item = (usize, Vector<D>)> + 'a {
-    near.iter().filter_map(move |n| {
+    m: &[f64],
+    mut f: impl FnMut(usize, Vector<D>),
+) {
+    let xi = geo.x[i];
+    for n in near {
         let q = n.r * inv_h;
-        (n.r > 0.0 && q < 1.0).then(|| {
+        if n.r > 0.0 && q < 1.0 {
             let j = n.j as usize;
-            (j, n.dx * (m[j] * kernel.shape::<D>(q).1 / n.r))
-        })
-    })
+            f(j, geo.from(&xi, j) * (m[j] * kernel.shape::<D>(q).1 / n.r));
+        }
+    }
 }
 
 /// grad v of particle i with the kernel operator, exactly as [`moments`] forms it; `near` may
 /// hold candidates beyond h (they are skipped).
+#[allow(clippy::too_many_arguments)]
 pub fn kernel_grad_v<K: Kernel, const D: usize>(
     kernel: &K,
+    geo: Geometry<'_, D>,
     i: usize,
-    near: &[crate::smoothing::Near<D>],
+    near: &[Near],
     h: f64,
     rho_i: f64,
     m: &[f64],
@@ -146,21 +153,22 @@ pub fn kernel_grad_v<K: Kernel, const D: usize>(
     let [inv_h, nh, _] = kernel_scale::<K, D>(kernel, h);
     let v_i = v[i];
     let mut gv = Matrix::<D>::zeros();
-    for (j, g) in kernel_terms(kernel, near, inv_h, m) {
+    kernel_terms(kernel, geo, i, near, inv_h, m, |j, g| {
         gv += (v[j] - v_i) * g.transpose();
-    }
+    });
     gv * (nh / rho_i)
 }
 
-/// Gradient data of particle i. `near` lists (dx = r_i - r_j, r, j) for candidates; only
-/// r < h_i contributes. `f` holds the fields (rho, p, v) whose gradients are wanted.
+/// Gradient data of particle i. `near` lists (r, j) for candidates, their separations taken
+/// from `geo`; only r < h_i contributes. `f` holds the fields (rho, p, v) whose gradients are wanted.
 #[allow(clippy::too_many_arguments)]
 pub fn moments<K: Kernel, const D: usize>(
     kernel: &K,
     weights: TauWeights,
     kappa_max: f64,
+    geo: Geometry<'_, D>,
     i: usize,
-    near: &[crate::smoothing::Near<D>],
+    near: &[Near],
     h: f64,
     m: &[f64],
     rho: &[f64],
@@ -192,7 +200,7 @@ pub fn moments<K: Kernel, const D: usize>(
                 TauWeights::Neighbour => m[j] / rho[j],
                 _ => m[j],
             };
-            let dr = -n.dx;
+            let dr = -geo.dx(i, j);
             let wdr = dr * (vol * kernel.shape::<D>(n.r * inv_h).0);
             tau += wdr * dr.transpose();
             gr += wdr * (rho[j] - rho_i);
@@ -233,11 +241,11 @@ pub fn moments<K: Kernel, const D: usize>(
         Vector::<D>::zeros(),
         Matrix::<D>::zeros(),
     );
-    for (j, gm) in kernel_terms(kernel, near, inv_h, m) {
+    kernel_terms(kernel, geo, i, near, inv_h, m, |j, gm| {
         grad_rho += gm;
         grad_pr += gm * (p[j] / rho[j] - pr_i);
         grad_v += (v[j] - v_i) * gm.transpose();
-    }
+    });
     out.grad_rho = grad_rho * nh;
     out.grad_p = out.grad_rho * pr_i + grad_pr * nh;
     out.grad_v = grad_v * (nh / rho_i);

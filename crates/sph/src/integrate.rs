@@ -23,7 +23,7 @@ use crate::scheme::{
     DensityInput, DensityOut, Force, Formulation, PairInput, Scheme, Viscosity, pairwise_forces,
     viscosity, with_formulation,
 };
-use crate::smoothing::{HStatus, PairIds, PairList, gather_into};
+use crate::smoothing::{Geometry, HStatus, PairIds, PairList, gather_into};
 
 /// Map the internal (cell-ordered) particle indices of a failure to the particles' original
 /// indices.
@@ -148,7 +148,7 @@ pub struct Simulation<const D: usize> {
     /// Candidates of the h solve (within the search radii).
     list: NeighbourList,
     /// Separations along `list`; after the density pass only the interacting pairs.
-    pairs: PairList<D>,
+    pairs: PairList,
     t: f64,
     step: u64,
     dt_next: f64,
@@ -572,6 +572,7 @@ impl<const D: usize> Simulation<D> {
                 tol: self.cfg.h_tolerance,
             };
             let inp = &inp;
+            let geo = Geometry::new(x, domain);
             let dens = &mut self.dens;
             let parts = self.pairs.layout(list);
             self.pool.install(|| {
@@ -586,7 +587,7 @@ impl<const D: usize> Simulation<D> {
                         let o = S::density(kernel, buf, i, inp);
                         let mut balsara = 1.0;
                         if fused_balsara && o.d.status == HStatus::Converged && o.rho > 0.0 {
-                            let g = kernel_grad_v(kernel, i, buf, o.d.h, o.rho, m, vp);
+                            let g = kernel_grad_v(kernel, geo, i, buf, o.d.h, o.rho, m, vp);
                             let c = S::sound_speed(gamma, up[i]);
                             balsara = balsara_of(&g, c, o.d.h);
                         }
@@ -710,12 +711,16 @@ impl<const D: usize> Simulation<D> {
             &kernel,
         );
         let kappa_max = self.cfg.kappa_max;
+        let geo = Geometry::new(x, &self.domain);
         let out = &mut self.moments;
         self.pool.install(|| {
             (0..x.len())
                 .into_par_iter()
                 .with_min_len(128)
-                .map(|i| moments(kernel, ia, kappa_max, i, pairs.of(i), h[i], m, rho, p, v))
+                .map(|i| {
+                    let near = pairs.of(i);
+                    moments(kernel, ia, kappa_max, geo, i, near, h[i], m, rho, p, v)
+                })
                 .collect_into_vec(out);
         });
         if ia != TauWeights::Kernel {
@@ -752,7 +757,7 @@ impl<const D: usize> Simulation<D> {
     /// [`Self::forces`] with the run's kernel.
     fn forces_with<K: Kernel>(&mut self, kernel: K) {
         let inp = PairInput {
-            x: &self.x,
+            geo: Geometry::new(&self.x, &self.domain),
             v: &self.vp,
             m: &self.m,
             u: &self.up,
@@ -935,7 +940,7 @@ fn gather_forces<S: Scheme<D>, G: PairGradient<D>, const D: usize>(
     out: &mut Vec<Force<D>>,
 ) {
     pool.install(|| {
-        (0..inp.x.len())
+        (0..inp.geo.x.len())
             .into_par_iter()
             .with_min_len(128)
             .map(|i| scheme.force(inp, grad, i))
@@ -960,7 +965,7 @@ mod tests {
     /// GSPH forces of the simulation's current state with limiter `lim` (kernel gradient).
     fn gsph_forces<L: crate::limiter::Limiter>(sim: &Simulation<2>, lim: L) -> Vec<Force<2>> {
         let inp = PairInput {
-            x: &sim.x,
+            geo: Geometry::new(&sim.x, &sim.domain),
             v: &sim.vp,
             m: &sim.m,
             u: &sim.up,

@@ -41,30 +41,75 @@ impl Density {
     }
 }
 
-/// One neighbour seen from particle i: separation r_i - r_j, distance, index.
+/// One neighbour seen from particle i: distance and index. The separation r_i - r_j is not
+/// kept: it is recomputed from the positions where needed ([`Geometry::dx`]), bit for bit as
+/// `r` was taken: keeping it made the list 2.5 times larger (40 bytes an entry in 3D, not 16),
+/// and the list is a 3D run's largest buffer.
 #[derive(Clone, Copy, Debug)]
-pub struct Near<const D: usize> {
-    pub dx: Vector<D>,
+pub struct Near {
     pub r: f64,
     pub j: u32,
 }
 
+/// Positions and the box a [`PairList`] was filled from.
+#[derive(Clone, Copy, Debug)]
+pub struct Geometry<'a, const D: usize> {
+    pub x: &'a [Vector<D>],
+    domain: &'a Domain<D>,
+    /// Half the period of each periodic axis, infinite on open axes.
+    half: [f64; D],
+}
+
+impl<'a, const D: usize> Geometry<'a, D> {
+    pub fn new(x: &'a [Vector<D>], domain: &'a Domain<D>) -> Self {
+        let half = std::array::from_fn(|k| match domain.periodic[k] {
+            true => 0.5 * (domain.hi[k] - domain.lo[k]),
+            false => f64::INFINITY,
+        });
+        Self { x, domain, half }
+    }
+
+    /// Separation r_i - r_j under the minimum image, bit for bit [`Domain::separation`].
+    #[inline(always)]
+    pub fn dx(&self, i: usize, j: usize) -> Vector<D> {
+        self.from(&self.x[i], j)
+    }
+
+    /// Separation xi - r_j as [`Geometry::dx`], for a caller that holds r_i. `separation`
+    /// wraps an axis only where |d| exceeds half its period, which no pair of a list away
+    /// from the box faces does, so one predictable test replaces the per-axis ones.
+    #[inline(always)]
+    pub fn from(&self, xi: &Vector<D>, j: usize) -> Vector<D> {
+        let xj = &self.x[j];
+        let d = xi - xj;
+        let mut inside = true;
+        for k in 0..D {
+            inside &= d[k].abs() <= self.half[k];
+        }
+        if inside {
+            d
+        } else {
+            self.domain.separation(xi, xj)
+        }
+    }
+}
+
 /// Per-particle neighbour geometry of one evaluation in one flat buffer laid out like a
 /// [`NeighbourList`]: particle i owns the slots of its list and uses the first `len[i]`, in list
-/// order. Filled once per evaluation so that later passes need not recompute separations.
+/// order. Filled once per evaluation so that later passes need not recompute distances.
 #[derive(Clone, Debug, Default)]
-pub struct PairList<const D: usize> {
+pub struct PairList {
     offsets: Vec<usize>,
     len: Vec<u32>,
-    near: Vec<Near<D>>,
+    near: Vec<Near>,
     /// First pair number of each particle's entries with j > i (n + 1 values).
     upper_start: Vec<usize>,
 }
 
-impl<const D: usize> PairList<D> {
+impl PairList {
     /// Particle i's entries.
     #[inline(always)]
-    pub fn of(&self, i: usize) -> &[Near<D>] {
+    pub fn of(&self, i: usize) -> &[Near] {
         let s = self.offsets[i];
         &self.near[s..s + self.len[i] as usize]
     }
@@ -90,15 +135,10 @@ impl<const D: usize> PairList<D> {
     }
 
     /// Lay the buffer out like `list`; returns every particle's slots and length for filling.
-    pub fn layout(&mut self, list: &NeighbourList) -> Vec<(&mut [Near<D>], &mut u32)> {
+    pub fn layout(&mut self, list: &NeighbourList) -> Vec<(&mut [Near], &mut u32)> {
         self.offsets.clone_from(&list.offsets);
         self.len.resize(list.len(), 0);
-        let empty = Near {
-            dx: Vector::<D>::zeros(),
-            r: 0.0,
-            j: 0,
-        };
-        self.near.resize(list.pairs(), empty);
+        self.near.resize(list.pairs(), Near { r: 0.0, j: 0 });
         self.parts()
     }
 
@@ -108,7 +148,7 @@ impl<const D: usize> PairList<D> {
     /// (see [`PairIds`]). The count is taken in the same pass, while i's entries are in cache:
     /// a later sequential search of every list took 3 % of the CPU samples of a two-thread
     /// Sedov 32^3 run, on the main thread while the workers waited.
-    pub fn retain(&mut self, keep: impl Fn(usize, &Near<D>) -> bool + Sync) {
+    pub fn retain(&mut self, keep: impl Fn(usize, &Near) -> bool + Sync) {
         let n = self.len();
         let mut upper = std::mem::take(&mut self.upper_start);
         upper.resize(n + 1, 0);
@@ -148,14 +188,14 @@ impl<const D: usize> PairList<D> {
 
     /// i's entries with j > i and their pair numbers' start.
     #[inline(always)]
-    pub fn upper_of(&self, i: usize) -> (&[Near<D>], usize) {
+    pub fn upper_of(&self, i: usize) -> (&[Near], usize) {
         let of = self.of(i);
         let k = of.len() - (self.upper_start[i + 1] - self.upper_start[i]);
         (&of[k..], self.upper_start[i])
     }
 
     /// Every particle's slots and length, as laid out.
-    pub fn parts(&mut self) -> Vec<(&mut [Near<D>], &mut u32)> {
+    pub fn parts(&mut self) -> Vec<(&mut [Near], &mut u32)> {
         let mut out = Vec::with_capacity(self.len.len());
         let mut rest = &mut self.near[..];
         for (i, len) in self.len.iter_mut().enumerate() {
@@ -181,7 +221,7 @@ impl PairIds {
     /// entries with j > i only: each is the twin of an entry with i < j of j's list, whose
     /// entries with index below j lead its ascending list and are met here in list order, so
     /// a cursor per particle finds each twin without a search.
-    pub fn number<const D: usize>(&mut self, pairs: &PairList<D>) {
+    pub fn number(&mut self, pairs: &PairList) {
         let n = pairs.len();
         self.id.resize(pairs.near.len(), 0);
         let cursor = &mut self.cursor;
@@ -199,7 +239,7 @@ impl PairIds {
 
     /// Pair numbers of i's entries with j < i, aligned with the head of [`PairList::of`].
     #[inline(always)]
-    pub fn lower_of<const D: usize>(&self, pairs: &PairList<D>, i: usize) -> &[u32] {
+    pub fn lower_of(&self, pairs: &PairList, i: usize) -> &[u32] {
         let s = pairs.offsets[i];
         let lower = pairs.len[i] as usize - (pairs.upper_start[i + 1] - pairs.upper_start[i]);
         &self.id[s..s + lower]
@@ -213,15 +253,13 @@ pub fn gather_into<const D: usize>(
     x: &[Vector<D>],
     list: &NeighbourList,
     domain: &Domain<D>,
-    dst: &mut [Near<D>],
+    dst: &mut [Near],
 ) -> usize {
-    let xi = x[i];
+    let (geo, xi) = (Geometry::new(x, domain), x[i]);
     let js = list.of(i);
     for (d, &j) in dst.iter_mut().zip(js) {
-        let dx = domain.separation(&xi, &x[j as usize]);
         *d = Near {
-            dx,
-            r: dx.norm(),
+            r: geo.from(&xi, j as usize).norm(),
             j,
         };
     }
@@ -235,15 +273,13 @@ pub fn gather<const D: usize>(
     x: &[Vector<D>],
     list: &NeighbourList,
     domain: &Domain<D>,
-    buf: &mut Vec<Near<D>>,
+    buf: &mut Vec<Near>,
 ) {
     buf.clear();
-    let xi = x[i];
+    let geo = Geometry::new(x, domain);
     for &j in list.of(i) {
-        let dx = domain.separation(&xi, &x[j as usize]);
         buf.push(Near {
-            dx,
-            r: dx.norm(),
+            r: geo.dx(i, j as usize).norm(),
             j,
         });
     }
@@ -256,7 +292,7 @@ pub fn gather<const D: usize>(
 #[allow(clippy::too_many_arguments)]
 pub fn solve_h<K: Kernel, const D: usize>(
     kernel: &K,
-    near: &[Near<D>],
+    near: &[Near],
     weight: impl Fn(usize) -> f64,
     w_self: f64,
     h_guess: f64,
@@ -387,7 +423,7 @@ mod tests {
         for i in [0, 77, 300] {
             gather(i, &x, &list, &domain, &mut buf);
             // start 30% off
-            let d = solve_h(k, &buf, |_| m, m, 2.2 * dx, 4.0 * dx, 32.0, 1e-10);
+            let d = solve_h::<_, 2>(k, &buf, |_| m, m, 2.2 * dx, 4.0 * dx, 32.0, 1e-10);
             assert_eq!(d.status, HStatus::Converged, "{name}");
             // the continuum answer is h = sqrt(32/pi) dx = 3.192 dx; the lattice sum deviates slightly
             assert!(
@@ -403,7 +439,7 @@ mod tests {
         }
         // a too-small search radius is reported, not hidden
         gather(5, &x, &list, &domain, &mut buf);
-        let d = solve_h(k, &buf, |_| m, m, 2.0 * dx, 2.0 * dx, 32.0, 1e-10);
+        let d = solve_h::<_, 2>(k, &buf, |_| m, m, 2.0 * dx, 2.0 * dx, 32.0, 1e-10);
         assert!(
             matches!(d.status, HStatus::NeedsRadius(r) if r > 2.0 * dx),
             "{name}"
@@ -415,6 +451,48 @@ mod tests {
         for &kind in KernelKind::ALL {
             with_kernel!(kind, |k| lattice_check(&k, kind.name()));
         }
+    }
+
+    /// The fast path of `Geometry::dx` returns `Domain::separation`'s bits, across the
+    /// periodic faces, at exactly half a period and on open axes.
+    #[test]
+    fn geometry_separations_equal_the_domains_bit_for_bit() {
+        let mut rng = crate::rng::Lcg(5);
+        let domain = Domain::new(
+            Vector::<3>::new(-0.5, 0.0, 0.0),
+            Vector::<3>::new(0.5, 3.0, 0.7),
+            [true, false, true],
+        );
+        let mut x: Vec<Vector<3>> = (0..400)
+            .map(|_| {
+                Vector::<3>::new(
+                    rng.next_f64() - 0.5,
+                    3.0 * rng.next_f64(),
+                    0.7 * rng.next_f64(),
+                )
+            })
+            .collect();
+        // a pair exactly half a period apart on x and a pair far apart on the open axis
+        x.extend([
+            Vector::<3>::new(-0.25, 1.0, 0.1),
+            Vector::<3>::new(0.25, 1.0, 0.1),
+            Vector::<3>::new(0.0, -40.0, 0.35),
+        ]);
+        let geo = Geometry::new(&x, &domain);
+        let mut wrapped = 0;
+        for i in 0..x.len() {
+            for j in 0..x.len() {
+                let (a, b) = (geo.dx(i, j), domain.separation(&x[i], &x[j]));
+                for k in 0..3 {
+                    assert_eq!(a[k].to_bits(), b[k].to_bits(), "({i}, {j}) axis {k}");
+                }
+                wrapped += (a != x[i] - x[j]) as usize;
+            }
+        }
+        assert!(
+            wrapped > 10_000,
+            "{wrapped} wrapped pairs: the slow path is untested"
+        );
     }
 
     /// `retain` keeps the right entries in order and counts the pairs as a search of the
@@ -439,7 +517,7 @@ mod tests {
         for (i, (slots, len)) in pairs.layout(&list).into_iter().enumerate() {
             *len = gather_into(i, &x, &list, &domain, slots) as u32;
         }
-        let keep = |i: usize, e: &Near<2>| e.r < h[i].max(h[e.j as usize]);
+        let keep = |i: usize, e: &Near| e.r < h[i].max(h[e.j as usize]);
         let mut expect = Vec::new();
         let mut buf = Vec::new();
         for i in 0..n {

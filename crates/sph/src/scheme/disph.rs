@@ -30,12 +30,12 @@ impl<const D: usize> Formulation<D> for Disph {
     #[inline(always)]
     fn density<K: Kernel>(
         kernel: &K,
-        near: &[Near<D>],
+        near: &[Near],
         i: usize,
         inp: &DensityInput<'_>,
     ) -> DensityOut {
         let (m, u) = (inp.m, inp.u);
-        let d = solve_h(
+        let d = solve_h::<K, D>(
             kernel,
             near,
             |_| 1.0,

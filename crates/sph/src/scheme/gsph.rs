@@ -162,12 +162,13 @@ impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
         inp: &PairInput<'_, D>,
         grad: &G,
         i: usize,
-        n: &Near<D>,
+        n: &Near,
     ) -> GsphPair<D> {
-        let (j, dx, r) = (n.j as usize, n.dx, n.r);
+        let (j, r) = (n.j as usize, n.r);
         if !(r > 0.0) {
             return Self::EMPTY; // no axis for the Riemann problem (never gathered)
         }
+        let dx = inp.geo.dx(i, j);
         let inv_r = 1.0 / r;
         let e = dx * inv_r;
         let star = solve_pair(&self.limiter, inp, i, j, &dx, inv_r, &e);
@@ -187,7 +188,7 @@ impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
     fn gather<'r, I>(&self, inp: &PairInput<'_, D>, i: usize, pairs: I) -> Force<D>
     where
         GsphPair<D>: 'r,
-        I: Iterator<Item = (&'r Near<D>, &'r GsphPair<D>, bool)>,
+        I: Iterator<Item = (&'r Near, &'r GsphPair<D>, bool)>,
     {
         let (vi, hi) = (inp.v[i], inp.h[i]);
         let mut acc = Force::<D>::at_rest(inp.c[i]);

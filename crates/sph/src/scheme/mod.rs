@@ -16,7 +16,7 @@ use crate::config::{GradientKind, SolverConfig};
 use crate::domain::Vector;
 use crate::gradient::{Moments, PairGradient};
 use crate::kernel::Kernel;
-use crate::smoothing::{Density, Near, PairIds, PairList, solve_h};
+use crate::smoothing::{Density, Geometry, Near, PairIds, PairList, solve_h};
 
 /// What one particle's density pass reads besides its candidates.
 pub struct DensityInput<'a> {
@@ -61,11 +61,11 @@ pub trait Formulation<const D: usize> {
     #[inline(always)]
     fn density<K: Kernel>(
         kernel: &K,
-        near: &[Near<D>],
+        near: &[Near],
         i: usize,
         inp: &DensityInput<'_>,
     ) -> DensityOut {
-        mass_density(kernel, near, i, inp)
+        mass_density::<K, D>(kernel, near, i, inp)
     }
 
     /// Equation of state: the pressure of the force pass from i's density pass and its
@@ -94,12 +94,12 @@ pub trait Formulation<const D: usize> {
 #[inline(always)]
 pub(crate) fn mass_density<K: Kernel, const D: usize>(
     kernel: &K,
-    near: &[Near<D>],
+    near: &[Near],
     i: usize,
     inp: &DensityInput<'_>,
 ) -> DensityOut {
     let m = inp.m;
-    let d = solve_h(
+    let d = solve_h::<K, D>(
         kernel,
         near,
         |j| m[j],
@@ -150,7 +150,8 @@ pub(crate) use with_formulation;
 
 /// Read-only fields of one force evaluation (predicted velocities and energies).
 pub struct PairInput<'a, const D: usize> {
-    pub x: &'a [Vector<D>],
+    /// Positions and box: the pairs' separations.
+    pub geo: Geometry<'a, D>,
     pub v: &'a [Vector<D>],
     pub m: &'a [f64],
     /// Predicted specific internal energy.
@@ -168,8 +169,8 @@ pub struct PairInput<'a, const D: usize> {
     pub balsara: &'a [f64],
     /// Per-particle gradients (GSPH reconstruction); empty when not computed.
     pub moments: &'a [Moments<D>],
-    /// Interacting pairs (r < max(h_i, h_j)) with their separations, in list order.
-    pub pairs: &'a PairList<D>,
+    /// Interacting pairs (r < max(h_i, h_j)) with their distances, in list order.
+    pub pairs: &'a PairList,
     pub gamma: f64,
     /// Step the MUSCL half-step shift uses.
     pub dt: f64,
@@ -219,14 +220,14 @@ pub trait Pairwise<const D: usize>: Sync {
         inp: &PairInput<'_, D>,
         grad: &G,
         i: usize,
-        n: &Near<D>,
+        n: &Near,
     ) -> Self::Rec;
     /// i's force from its entries (n, record, own) in list order; `own` when i is the pair's
     /// lower index (the record was taken from i's side).
     fn gather<'r, I>(&self, inp: &PairInput<'_, D>, i: usize, pairs: I) -> Force<D>
     where
         Self::Rec: 'r,
-        I: Iterator<Item = (&'r Near<D>, &'r Self::Rec, bool)>;
+        I: Iterator<Item = (&'r Near, &'r Self::Rec, bool)>;
 }
 
 /// Every particle's force under a [`Pairwise`] scheme: the pair records (in parallel over
@@ -295,6 +296,7 @@ pub(crate) fn for_pairs<const D: usize>(
     mut f: impl FnMut(usize, Vector<D>, f64),
 ) {
     for n in inp.pairs.of(i) {
-        f(n.j as usize, n.dx, n.r);
+        let j = n.j as usize;
+        f(j, inp.geo.dx(i, j), n.r);
     }
 }

@@ -56,9 +56,10 @@ impl<const D: usize> Pairwise<D> for Ssph<'_> {
         inp: &PairInput<'_, D>,
         grad: &G,
         i: usize,
-        n: &Near<D>,
+        n: &Near,
     ) -> SsphPair<D> {
-        let (j, dx, r) = (n.j as usize, n.dx, n.r);
+        let (j, r) = (n.j as usize, n.r);
+        let dx = inp.geo.dx(i, j);
         let (gi, gj) = grad.pair(i, j, &dx, r);
         let vij = inp.v[i] - inp.v[j];
         let w = if r > 0.0 { vij.dot(&dx) / r } else { 0.0 };
@@ -80,7 +81,7 @@ impl<const D: usize> Pairwise<D> for Ssph<'_> {
     fn gather<'r, I>(&self, inp: &PairInput<'_, D>, i: usize, pairs: I) -> Force<D>
     where
         SsphPair<D>: 'r,
-        I: Iterator<Item = (&'r Near<D>, &'r SsphPair<D>, bool)>,
+        I: Iterator<Item = (&'r Near, &'r SsphPair<D>, bool)>,
     {
         let hi = inp.h[i];
         let mut acc = Force::<D>::at_rest(inp.c[i]);

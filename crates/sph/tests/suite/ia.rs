@@ -6,7 +6,7 @@ use sph::gradient::{Matrix, TauWeights, moments};
 use sph::kernel::QuinticSpline;
 use sph::neighbours::brute_force;
 use sph::rng::Lcg;
-use sph::smoothing::gather;
+use sph::smoothing::{Geometry, gather};
 use sph::{
     Domain, GradientKind, LimiterKind, Particles, SchemeKind, Simulation, SolverConfig, Vector,
 };
@@ -28,11 +28,12 @@ fn ia_gradient_of_a_linear_field_is_exact_on_random_points() {
     let domain = Domain::new(Vector::<2>::zeros(), Vector::<2>::repeat(1.0), [false; 2]);
     let h = 0.2;
     let list = brute_force(&x, &vec![h; n], &domain);
+    let geo = Geometry::new(&x, &domain);
     let mut buf = Vec::new();
     for w in [TauWeights::Neighbour, TauWeights::Own] {
         for i in (0..n).step_by(7) {
             gather(i, &x, &list, &domain, &mut buf);
-            let mo = moments(&QuinticSpline, w, 1e8, i, &buf, h, &m, &rho, &p, &v);
+            let mo = moments(&QuinticSpline, w, 1e8, geo, i, &buf, h, &m, &rho, &p, &v);
             assert!(mo.ok);
             assert!(
                 (mo.grad_p - a).norm() < 1e-12,
@@ -52,6 +53,7 @@ fn ia_gradient_of_a_linear_field_is_exact_on_random_points() {
         &QuinticSpline,
         TauWeights::Kernel,
         1e8,
+        geo,
         0,
         &buf,
         h,
@@ -90,6 +92,7 @@ fn tau_on_a_lattice_is_c_d_h_squared() {
         &QuinticSpline,
         TauWeights::Neighbour,
         1e3,
+        Geometry::new(&x, &domain),
         100,
         &buf,
         h,
