@@ -962,6 +962,16 @@ mod tests {
         }
     }
 
+    /// Slope limiter whose reconstruction is never usable: every pair falls back to first order.
+    #[derive(Clone, Copy)]
+    struct NanSlope;
+    impl crate::limiter::Limiter for NanSlope {
+        const SECOND_ORDER: bool = true;
+        fn phi(&self, _a: f64, _b: f64) -> f64 {
+            f64::NAN
+        }
+    }
+
     /// GSPH forces of the simulation's current state with limiter `lim` (kernel gradient).
     fn gsph_forces<L: crate::limiter::Limiter>(sim: &Simulation<2>, lim: L) -> Vec<Force<2>> {
         let inp = PairInput {
@@ -1158,6 +1168,19 @@ mod tests {
             differs |= first[i].a != minmod[i].a;
         }
         assert!(differs, "the reconstruction must matter for minmod");
+        // a failed reconstruction falls back to the first-order pair, bit for bit, and each
+        // such pair is counted once (Force::pairs counts it from both sides)
+        let fallback = gsph_forces(&sim, NanSlope);
+        let (mut flagged, mut seen) = (0, 0);
+        for i in 0..first.len() {
+            assert_eq!(first[i].a, fallback[i].a);
+            assert_eq!(first[i].dudt, fallback[i].dudt);
+            assert_eq!(first[i].first_order_pairs, 0);
+            flagged += fallback[i].first_order_pairs;
+            seen += fallback[i].pairs;
+        }
+        assert!(seen > 1000);
+        assert_eq!(2 * flagged, seen);
         sim.recompute().unwrap();
     }
 }

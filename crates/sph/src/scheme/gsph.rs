@@ -133,14 +133,14 @@ fn solve_pair<L: Limiter, const D: usize>(
 }
 
 /// One pair's terms from its lower-index side i (r > 0): G_ij, the interface velocity V*_ij
-/// (the same from both sides), p* and the signal velocity.
+/// (the same from both sides), p* and the signal velocity: 8 words (64 bytes in 3D). Whether
+/// the pair fell back to first order is counted by the record pass, not stored here.
 #[derive(Clone, Copy, Debug)]
 pub struct GsphPair<const D: usize> {
     g: Vector<D>,
     v_star: Vector<D>,
     p: f64,
     s: f64,
-    first_order: bool,
 }
 
 impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
@@ -152,7 +152,6 @@ impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
             v_star: z,
             p: 0.0,
             s: 0.0,
-            first_order: false,
         }
     };
 
@@ -163,10 +162,10 @@ impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
         grad: &G,
         i: usize,
         n: &Near,
-    ) -> GsphPair<D> {
+    ) -> (GsphPair<D>, bool) {
         let (j, r) = (n.j as usize, n.r);
         if !(r > 0.0) {
-            return Self::EMPTY; // no axis for the Riemann problem (never gathered)
+            return (Self::EMPTY, false); // no axis for the Riemann problem (never gathered)
         }
         let dx = inp.geo.dx(i, j);
         let inv_r = 1.0 / r;
@@ -175,13 +174,13 @@ impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
         let (gi, gj) = grad.pair(i, j, &dx, r);
         let (vi, vj) = (inp.v[i], inp.v[j]);
         let vbar = (vi + vj) * 0.5;
-        GsphPair {
+        let rec = GsphPair {
             g: gi * self.frho2[i] + gj * self.frho2[j],
             v_star: e * star.u + vbar - e * vbar.dot(&e),
             p: star.p,
             s: inp.c[i] + inp.c[j] - self.beta * (vi - vj).dot(&e),
-            first_order: star.first_order,
-        }
+        };
+        (rec, star.first_order)
     }
 
     #[inline]
@@ -198,12 +197,7 @@ impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
                 continue; // no axis for the Riemann problem, and no kernel gradient
             }
             acc.pairs += 1;
-            let g = if own {
-                acc.first_order_pairs += rec.first_order as u32;
-                rec.g
-            } else {
-                -rec.g
-            };
+            let g = if own { rec.g } else { -rec.g };
             let mp = inp.m[n.j as usize] * rec.p;
             acc.a -= g * mp;
             work -= mp * g.dot(&(rec.v_star - vi));

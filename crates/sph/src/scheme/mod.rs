@@ -214,14 +214,15 @@ pub trait Pairwise<const D: usize>: Sync {
     type Rec: Copy + Send + Sync;
     /// Filler for the record buffer.
     const EMPTY: Self::Rec;
-    /// The record of pair (i, n.j), i < n.j.
+    /// The record of pair (i, n.j), i < n.j, and whether the pair was done at first order
+    /// (counted into [`Force::first_order_pairs`] of i, outside the record).
     fn record<G: PairGradient<D>>(
         &self,
         inp: &PairInput<'_, D>,
         grad: &G,
         i: usize,
         n: &Near,
-    ) -> Self::Rec;
+    ) -> (Self::Rec, bool);
     /// i's force from its entries (n, record, own) in list order; `own` when i is the pair's
     /// lower index (the record was taken from i's side).
     fn gather<'r, I>(&self, inp: &PairInput<'_, D>, i: usize, pairs: I) -> Force<D>
@@ -244,6 +245,9 @@ pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
     let pairs = inp.pairs;
     let n = pairs.len();
     recs.resize(pairs.pair_count(), S::EMPTY);
+    // per particle, its records done at first order: kept out of the records, which the
+    // gathers read out of cache
+    let mut first_order = vec![0u32; n];
     let mut parts = Vec::with_capacity(n);
     let mut rest = &mut recs[..];
     for i in 0..n {
@@ -256,18 +260,21 @@ pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
             || {
                 parts
                     .into_par_iter()
+                    .zip(&mut first_order)
                     .with_min_len(128)
                     .enumerate()
-                    .for_each(|(i, dst)| {
+                    .for_each(|(i, (dst, count))| {
                         for (d, e) in dst.iter_mut().zip(pairs.upper_of(i).0) {
-                            *d = scheme.record(inp, grad, i, e);
+                            let flagged;
+                            (*d, flagged) = scheme.record(inp, grad, i, e);
+                            *count += flagged as u32;
                         }
                     })
             },
             || ids.number(pairs),
         )
     });
-    let (recs, ids) = (&*recs, &*ids);
+    let (recs, ids, first_order) = (&*recs, &*ids, &first_order);
     pool.install(|| {
         (0..n)
             .into_par_iter()
@@ -281,7 +288,10 @@ pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
                 let lower = lower.map(|(e, &id)| (e, &recs[id as usize], false));
                 let own = &recs[start..start + upper.len()];
                 let own = upper.iter().zip(own).map(|(e, r)| (e, r, true));
-                scheme.gather(inp, i, lower.chain(own))
+                Force {
+                    first_order_pairs: first_order[i],
+                    ..scheme.gather(inp, i, lower.chain(own))
+                }
             })
             .collect_into_vec(out);
     });

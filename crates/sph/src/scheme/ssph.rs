@@ -57,7 +57,7 @@ impl<const D: usize> Pairwise<D> for Ssph<'_> {
         grad: &G,
         i: usize,
         n: &Near,
-    ) -> SsphPair<D> {
+    ) -> (SsphPair<D>, bool) {
         let (j, r) = (n.j as usize, n.r);
         let dx = inp.geo.dx(i, j);
         let (gi, gj) = grad.pair(i, j, &dx, r);
@@ -69,12 +69,13 @@ impl<const D: usize> Pairwise<D> for Ssph<'_> {
         let pi_ij = self.visc.pi(ci, cj, w, inp.rho[i], inp.rho[j], bal);
         let gbar = (gi + gj) * 0.5;
         let q = 0.5 * pi_ij * vij.dot(&gbar);
-        SsphPair {
+        let rec = SsphPair {
             f: gi * pi_term + gj * pj_term + gbar * pi_ij,
             e_i: pi_term * vij.dot(&gi) + q,
             e_j: pj_term * vij.dot(&gj) + q,
             s: self.visc.signal(ci, cj, w),
-        }
+        };
+        (rec, false)
     }
 
     #[inline]
