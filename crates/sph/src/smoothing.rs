@@ -104,6 +104,9 @@ pub struct PairList {
     near: Vec<Near>,
     /// First pair number of each particle's entries with j > i (n + 1 values).
     upper_start: Vec<usize>,
+    /// Running count of the entries with j < i before each particle (n + 1 values): where
+    /// its twins' numbers start in [`PairIds`].
+    lower_start: Vec<usize>,
 }
 
 impl PairList {
@@ -172,13 +175,19 @@ impl PairList {
                 *len = k as u32;
                 *up = k - lower;
             });
-        // exclusive prefix sum of the counts, in particle order (upper[n] becomes the total)
-        let mut total = 0;
-        for u in upper.iter_mut() {
-            (*u, total) = (total, total + *u);
+        // exclusive prefix sums of the counts, in particle order (the last values are totals)
+        let mut lower = std::mem::take(&mut self.lower_start);
+        lower.resize(n + 1, 0);
+        let (mut total, mut total_lower) = (0, 0);
+        for i in 0..n {
+            lower[i] = total_lower;
+            total_lower += self.len[i] as usize - upper[i];
+            (upper[i], total) = (total, total + upper[i]);
         }
-        assert!(upper[n] <= u32::MAX as usize, "too many pairs");
+        (upper[n], lower[n]) = (total, total_lower);
+        assert!(total <= u32::MAX as usize, "too many pairs");
         self.upper_start = upper;
+        self.lower_start = lower;
     }
 
     /// Number of unordered pairs (after [`PairList::retain`]).
@@ -207,9 +216,9 @@ impl PairList {
     }
 }
 
-/// Per slot of a [`PairList`] whose j < i, the number of its unordered pair, i.e. of its twin
-/// in j's list. Entries with j > i need none: they are numbered consecutively from
-/// `upper_start[i]` ([`PairList::upper_of`]).
+/// Per kept entry of a [`PairList`] with j < i (in particle, then list order), the number of
+/// its unordered pair, i.e. of its twin in j's list. Entries with j > i need none: they are
+/// numbered consecutively from `upper_start[i]` ([`PairList::upper_of`]).
 #[derive(Clone, Debug, Default)]
 pub struct PairIds {
     id: Vec<u32>,
@@ -223,10 +232,10 @@ impl PairIds {
     /// a cursor per particle finds each twin without a search.
     pub fn number(&mut self, pairs: &PairList) {
         let n = pairs.len();
-        self.id.resize(pairs.near.len(), 0);
+        self.id.resize(pairs.lower_start[n], 0);
         let cursor = &mut self.cursor;
         cursor.clear();
-        cursor.extend_from_slice(&pairs.offsets[..n]);
+        cursor.extend_from_slice(&pairs.lower_start[..n]);
         for i in 0..n {
             let (upper, start) = pairs.upper_of(i);
             for (k, e) in upper.iter().enumerate() {
@@ -240,9 +249,7 @@ impl PairIds {
     /// Pair numbers of i's entries with j < i, aligned with the head of [`PairList::of`].
     #[inline(always)]
     pub fn lower_of(&self, pairs: &PairList, i: usize) -> &[u32] {
-        let s = pairs.offsets[i];
-        let lower = pairs.len[i] as usize - (pairs.upper_start[i + 1] - pairs.upper_start[i]);
-        &self.id[s..s + lower]
+        &self.id[pairs.lower_start[i]..pairs.lower_start[i + 1]]
     }
 }
 
@@ -555,5 +562,8 @@ mod tests {
             }
         }
         assert_eq!(lower_total, upper_total);
+        // one number per twin, not one per candidate slot
+        assert_eq!(ids.id.len(), upper_total);
+        assert!(pairs.slots() > 2 * upper_total);
     }
 }
