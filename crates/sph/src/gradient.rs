@@ -160,7 +160,7 @@ pub fn kernel_grad_v<K: Kernel, const D: usize>(
 }
 
 /// Gradient data of particle i. `near` lists (r, j) for candidates, their separations taken
-/// from `geo`; only r < h_i contributes. `f` holds the fields (rho, p, v) whose gradients are wanted.
+/// from `geo`; only r < h_i contributes. The gradients are of the fields rho, p and v.
 #[allow(clippy::too_many_arguments)]
 pub fn moments<K: Kernel, const D: usize>(
     kernel: &K,

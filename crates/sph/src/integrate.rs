@@ -147,7 +147,7 @@ pub struct Simulation<const D: usize> {
     grid: CellGrid<D>,
     /// Candidates of the h solve (within the search radii).
     list: NeighbourList,
-    /// Separations along `list`; after the density pass only the interacting pairs.
+    /// Distances along `list`; after the density pass only the interacting pairs.
     pairs: PairList,
     t: f64,
     step: u64,
