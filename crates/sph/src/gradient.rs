@@ -132,7 +132,10 @@ fn kernel_terms<K: Kernel, const D: usize>(
         let q = n.r * inv_h;
         if n.r > 0.0 && q < 1.0 {
             let j = n.j as usize;
-            f(j, geo.from(&xi, j) * (m[j] * kernel.shape::<D>(q).1 / n.r));
+            f(
+                j,
+                geo.dx_from(&xi, j) * (m[j] * kernel.shape::<D>(q).1 / n.r),
+            );
         }
     }
 }

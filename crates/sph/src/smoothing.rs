@@ -72,14 +72,14 @@ impl<'a, const D: usize> Geometry<'a, D> {
     /// Separation r_i - r_j under the minimum image, bit for bit [`Domain::separation`].
     #[inline(always)]
     pub fn dx(&self, i: usize, j: usize) -> Vector<D> {
-        self.from(&self.x[i], j)
+        self.dx_from(&self.x[i], j)
     }
 
     /// Separation xi - r_j as [`Geometry::dx`], for a caller that holds r_i. `separation`
     /// wraps an axis only where |d| exceeds half its period, which no pair of a list away
     /// from the box faces does, so one predictable test replaces the per-axis ones.
     #[inline(always)]
-    pub fn from(&self, xi: &Vector<D>, j: usize) -> Vector<D> {
+    pub fn dx_from(&self, xi: &Vector<D>, j: usize) -> Vector<D> {
         let xj = &self.x[j];
         let d = xi - xj;
         let mut inside = true;
@@ -266,7 +266,7 @@ pub fn gather_into<const D: usize>(
     let js = list.of(i);
     for (d, &j) in dst.iter_mut().zip(js) {
         *d = Near {
-            r: geo.from(&xi, j as usize).norm(),
+            r: geo.dx_from(&xi, j as usize).norm(),
             j,
         };
     }

@@ -245,8 +245,8 @@ pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
     let pairs = inp.pairs;
     let n = pairs.len();
     recs.resize(pairs.pair_count(), S::EMPTY);
-    // per particle, its records done at first order: kept out of the records, which the
-    // gathers read out of cache
+    // per particle, its records done at first order: counted here so that the records, which
+    // the gathers read by number out of cache, need no flag
     let mut first_order = vec![0u32; n];
     let mut parts = Vec::with_capacity(n);
     let mut rest = &mut recs[..];
