@@ -581,7 +581,7 @@ impl<const D: usize> Simulation<D> {
                     .with_min_len(128)
                     .enumerate()
                     .map(|(i, (slots, len))| {
-                        let n = gather_into(i, x, list, domain, slots);
+                        let n = gather_into(i, &geo, list, slots);
                         *len = n as u32;
                         let buf = &slots[..n];
                         let o = S::density(kernel, buf, i, inp);

@@ -257,12 +257,11 @@ impl PairIds {
 #[inline]
 pub fn gather_into<const D: usize>(
     i: usize,
-    x: &[Vector<D>],
+    geo: &Geometry<'_, D>,
     list: &NeighbourList,
-    domain: &Domain<D>,
     dst: &mut [Near],
 ) -> usize {
-    let (geo, xi) = (Geometry::new(x, domain), x[i]);
+    let xi = geo.x[i];
     let js = list.of(i);
     for (d, &j) in dst.iter_mut().zip(js) {
         *d = Near {
@@ -274,22 +273,14 @@ pub fn gather_into<const D: usize>(
 }
 
 /// Fill `buf` with i's candidate neighbours (the list, in its fixed order).
-#[inline]
 pub fn gather<const D: usize>(
     i: usize,
-    x: &[Vector<D>],
+    geo: &Geometry<'_, D>,
     list: &NeighbourList,
-    domain: &Domain<D>,
     buf: &mut Vec<Near>,
 ) {
-    buf.clear();
-    let geo = Geometry::new(x, domain);
-    for &j in list.of(i) {
-        buf.push(Near {
-            r: geo.dx(i, j as usize).norm(),
-            j,
-        });
-    }
+    buf.resize(list.of(i).len(), Near { r: 0.0, j: 0 });
+    gather_into(i, geo, list, buf);
 }
 
 /// Solve `sum_j w_j W(r_j, h) h^d = w_i N_ngb / A_d` for h (including the self term), by Newton
@@ -428,7 +419,7 @@ mod tests {
         build_lists(&mut grid, &x, &search, &domain, &mut list);
         let mut buf = Vec::new();
         for i in [0, 77, 300] {
-            gather(i, &x, &list, &domain, &mut buf);
+            gather(i, &Geometry::new(&x, &domain), &list, &mut buf);
             // start 30% off
             let d = solve_h::<_, 2>(k, &buf, |_| m, m, 2.2 * dx, 4.0 * dx, 32.0, 1e-10);
             assert_eq!(d.status, HStatus::Converged, "{name}");
@@ -445,7 +436,7 @@ mod tests {
             assert!(d.iterations < 20, "{name}: {} iterations", d.iterations);
         }
         // a too-small search radius is reported, not hidden
-        gather(5, &x, &list, &domain, &mut buf);
+        gather(5, &Geometry::new(&x, &domain), &list, &mut buf);
         let d = solve_h::<_, 2>(k, &buf, |_| m, m, 2.0 * dx, 2.0 * dx, 32.0, 1e-10);
         assert!(
             matches!(d.status, HStatus::NeedsRadius(r) if r > 2.0 * dx),
@@ -522,13 +513,13 @@ mod tests {
         build_lists(&mut grid, &x, &search, &domain, &mut list);
         let mut pairs = PairList::default();
         for (i, (slots, len)) in pairs.layout(&list).into_iter().enumerate() {
-            *len = gather_into(i, &x, &list, &domain, slots) as u32;
+            *len = gather_into(i, &Geometry::new(&x, &domain), &list, slots) as u32;
         }
         let keep = |i: usize, e: &Near| e.r < h[i].max(h[e.j as usize]);
         let mut expect = Vec::new();
         let mut buf = Vec::new();
         for i in 0..n {
-            gather(i, &x, &list, &domain, &mut buf);
+            gather(i, &Geometry::new(&x, &domain), &list, &mut buf);
             expect.push(
                 buf.iter()
                     .filter(|e| keep(i, e))

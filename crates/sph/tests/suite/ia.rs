@@ -32,7 +32,7 @@ fn ia_gradient_of_a_linear_field_is_exact_on_random_points() {
     let mut buf = Vec::new();
     for w in [TauWeights::Neighbour, TauWeights::Own] {
         for i in (0..n).step_by(7) {
-            gather(i, &x, &list, &domain, &mut buf);
+            gather(i, &geo, &list, &mut buf);
             let mo = moments(&QuinticSpline, w, 1e8, geo, i, &buf, h, &m, &rho, &p, &v);
             assert!(mo.ok);
             assert!(
@@ -48,7 +48,7 @@ fn ia_gradient_of_a_linear_field_is_exact_on_random_points() {
         }
     }
     // the kernel operator is not exact on a random set
-    gather(0, &x, &list, &domain, &mut buf);
+    gather(0, &geo, &list, &mut buf);
     let k = moments(
         &QuinticSpline,
         TauWeights::Kernel,
@@ -87,7 +87,7 @@ fn tau_on_a_lattice_is_c_d_h_squared() {
     let zeros = vec![0.0; n];
     let vz = vec![Vector::<2>::zeros(); n];
     let mut buf = Vec::new();
-    gather(100, &x, &list, &domain, &mut buf);
+    gather(100, &Geometry::new(&x, &domain), &list, &mut buf);
     let mo = moments(
         &QuinticSpline,
         TauWeights::Neighbour,
