@@ -73,12 +73,17 @@ pub struct Counters {
     pub first_order_pairs: u64,
 }
 
-/// Ratio of the neighbour search radius to the last smoothing length: the margin lets h grow
-/// without a new search, and every candidate costs the search, the gather and the h solve.
-/// Measured (user s, one thread; new searches in brackets): Sedov 20^3 SSPH 10.2 (0) at 1.2,
-/// 8.6 (0) at 1.1, 9.0 (2) at 1.05; KH 64^2 to t = 0.5 and Sod 3200 alike within noise, Sod
-/// with 2 / 5 / 13 new searches in 1491 steps.
-const SEARCH_FACTOR: f64 = 1.1;
+/// Ratio of the neighbour search radius to the first guess of h (the last h extrapolated by
+/// its change over the last step): the margin lets h grow without a new search, and every
+/// candidate costs the search, the gather and the h solve.
+/// Measured without the extrapolation (user s, one thread; new searches in brackets): Sedov
+/// 20^3 SSPH 10.2 (0) at 1.2, 8.6 (0) at 1.1, 9.0 (2) at 1.05; KH 64^2 to t = 0.5 and Sod 3200
+/// alike within noise, Sod with 2 / 5 / 13 new searches in 1491 steps. With it, at 1.05:
+/// Sedov 32^3 SSPH no new search and 8-15 % less wall time than 1.1 without it; 1.03 and 1.02
+/// gave Sedov 24^3 two new searches.
+const SEARCH_FACTOR: f64 = 1.05;
+/// Bound on the step-to-step ratio of h used to extrapolate the first guess.
+const MAX_GROWTH: f64 = 1.1;
 /// Reorder particles by cell this often (steps) for memory locality.
 const REORDER_EVERY: u64 = 16;
 
@@ -98,6 +103,8 @@ pub struct SimState<const D: usize> {
     pub u: Vec<f64>,
     pub m: Vec<f64>,
     pub h: Vec<f64>,
+    /// h of the evaluation before the last (the trend of the next first guess).
+    pub h_prev: Vec<f64>,
     pub tag: Vec<u32>,
     /// Original index of each particle.
     pub id: Vec<u32>,
@@ -144,6 +151,10 @@ pub struct Simulation<const D: usize> {
     terms: Vec<f64>,
     dens: Vec<Solved>,
     search: Vec<f64>,
+    /// h of the evaluation before the last (for the extrapolated first guess of the h solve).
+    h_prev: Vec<f64>,
+    /// First guesses of the h solve.
+    h_guess: Vec<f64>,
     grid: CellGrid<D>,
     /// Candidates of the h solve (within the search radii).
     list: NeighbourList,
@@ -192,6 +203,7 @@ impl<const D: usize> Simulation<D> {
             .iter()
             .map(|&h| if h > 0.0 { h } else { mean_h })
             .collect();
+        let h_prev = h.clone();
         let mut sim = Self {
             cfg: cfg.clone(),
             n_ngb,
@@ -223,6 +235,8 @@ impl<const D: usize> Simulation<D> {
             terms: Vec::with_capacity(n),
             dens: Vec::with_capacity(n),
             search: vec![0.0; n],
+            h_prev,
+            h_guess: vec![0.0; n],
             grid: CellGrid::new(),
             list: NeighbourList::default(),
             pairs: PairList::default(),
@@ -314,6 +328,7 @@ impl<const D: usize> Simulation<D> {
             u: self.u.clone(),
             m: self.m.clone(),
             h: self.h.clone(),
+            h_prev: self.h_prev.clone(),
             tag: self.tag.clone(),
             id: self.id.clone(),
             a: self.force.iter().map(|f| f.a).collect(),
@@ -333,6 +348,7 @@ impl<const D: usize> Simulation<D> {
             s.u.len(),
             s.m.len(),
             s.h.len(),
+            s.h_prev.len(),
             s.tag.len(),
             s.id.len(),
             s.a.len(),
@@ -355,6 +371,16 @@ impl<const D: usize> Simulation<D> {
                     ));
                 }
             }
+        }
+        if !s
+            .h
+            .iter()
+            .chain(&s.h_prev)
+            .all(|&h| h > 0.0 && h.is_finite())
+        {
+            return Err(ConfigError::Checkpoint(
+                "smoothing lengths are not all positive and finite".into(),
+            ));
         }
         if !(s.t.is_finite() && s.t >= 0.0 && s.dt_next.is_finite()) {
             return Err(ConfigError::Checkpoint(format!(
@@ -380,6 +406,7 @@ impl<const D: usize> Simulation<D> {
         self.vp.clone_from(&s.v);
         self.up.clone_from(&s.u);
         (self.x, self.v, self.u, self.m, self.h) = (s.x, s.v, s.u, s.m, s.h);
+        self.h_prev = s.h_prev;
         (self.tag, self.id, self.rho, self.p) = (s.tag, s.id, s.rho, s.p);
         Ok(())
     }
@@ -510,6 +537,7 @@ impl<const D: usize> Simulation<D> {
         permute(&mut self.u, &order);
         permute(&mut self.m, &order);
         permute(&mut self.h, &order);
+        permute(&mut self.h_prev, &order);
         permute(&mut self.tag, &order);
         permute(&mut self.id, &order);
         permute(&mut self.vp, &order);
@@ -566,7 +594,7 @@ impl<const D: usize> Simulation<D> {
             let inp = DensityInput {
                 m,
                 u: up,
-                h: &self.h,
+                h: &self.h_guess,
                 search: &self.search,
                 n_ngb: self.n_ngb,
                 tol: self.cfg.h_tolerance,
@@ -616,6 +644,7 @@ impl<const D: usize> Simulation<D> {
             }
             self.counters.researches += attempt;
             let keep_f = S::keeps_gradh(&self.cfg);
+            let first = self.counters.evaluations == 0;
             for (i, &Solved { o, balsara }) in self.dens.iter().enumerate() {
                 self.counters.h_iterations += o.d.iterations as u64;
                 if !(o.rho > 0.0) {
@@ -624,6 +653,8 @@ impl<const D: usize> Simulation<D> {
                         value: o.rho,
                     });
                 }
+                // the first solve's start is a guess of the scene, not a trend
+                self.h_prev[i] = if first { o.d.h } else { self.h[i] };
                 self.h[i] = o.d.h;
                 self.rho[i] = o.rho;
                 self.f[i] = if keep_f { o.f } else { 1.0 };
@@ -650,8 +681,11 @@ impl<const D: usize> Simulation<D> {
 
     /// Search radii from the current smoothing lengths.
     fn reset_search(&mut self) {
-        for (s, &h) in self.search.iter_mut().zip(&self.h) {
-            *s = SEARCH_FACTOR * h;
+        for i in 0..self.h.len() {
+            let (h, hp) = (self.h[i], self.h_prev[i]);
+            let g = h * (h / hp).clamp(1.0 / MAX_GROWTH, MAX_GROWTH);
+            self.h_guess[i] = g;
+            self.search[i] = SEARCH_FACTOR * g;
         }
     }
 
