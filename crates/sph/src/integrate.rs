@@ -1163,6 +1163,13 @@ mod tests {
             assert_eq!(second.steps(), whole.steps());
             assert_eq!(second.snapshot(), whole.snapshot(), "{scheme} {gradient}");
             assert_eq!(second.counters(), whole.counters());
+            // as is one with a smoothing length that is not positive
+            let mut bad = saved.clone();
+            bad.h_prev[7] = 0.0;
+            assert!(matches!(
+                second.restore(bad),
+                Err(ConfigError::Checkpoint(_))
+            ));
             // a state of another scene is refused
             let mut other = Simulation::new(random_gas(200, 11), domain, 1.4, &cfg).unwrap();
             assert!(matches!(
@@ -1170,6 +1177,65 @@ mod tests {
                 Err(ConfigError::Checkpoint(_))
             ));
         }
+    }
+
+    /// In a uniform expansion h grows by the same factor every step, so the extrapolated start
+    /// is off by O((dt div v)^2) only: with the 1e-8 tolerance two Newton iterations suffice
+    /// where the last h as start (off by O(dt div v), about 2e-3 here) needs three, and the
+    /// roots agree with those of the old start far inside the tolerance.
+    #[test]
+    fn extrapolated_start_saves_an_h_iteration_in_a_uniform_expansion() {
+        let n = 400;
+        let mut p = Particles::<1>::default();
+        for k in 0..n {
+            let x = (k as f64 + 0.5) / n as f64;
+            p.push(
+                Vector::<1>::new(x),
+                Vector::<1>::new(x - 0.5),
+                1.0 / n as f64,
+                1.0,
+                0.0,
+                0,
+            );
+        }
+        let domain = Domain::new(Vector::<1>::new(0.0), Vector::<1>::new(1.0), [false]);
+        let cfg = SolverConfig::default();
+        let mut sim = Simulation::new(p, domain, 1.4, &cfg).unwrap();
+        let mut checked = 0;
+        for step in 1..=12 {
+            let h_last = sim.h.clone();
+            sim.advance_until(1.0, &mut |_| ControlFlow::Break(()))
+                .unwrap();
+            if step < 4 {
+                continue;
+            }
+            // far from the open ends, which the rarefactions from the edges have not reached
+            for i in (0..n).filter(|&i| (sim.x[i][0] - 0.5).abs() < 0.3) {
+                let d = sim.dens[i].o.d;
+                assert!(
+                    d.iterations <= 2,
+                    "step {step}: {} iterations",
+                    d.iterations
+                );
+                let near = sim.pairs.of(i);
+                let m = &sim.m;
+                let old = crate::smoothing::solve_h::<_, 1>(
+                    &crate::kernel::QuinticSpline,
+                    near,
+                    |j| m[j],
+                    m[i],
+                    h_last[i],
+                    sim.search[i],
+                    sim.n_ngb,
+                    cfg.h_tolerance,
+                );
+                assert_eq!(old.status, HStatus::Converged);
+                assert_eq!(old.iterations, 3, "step {step}");
+                assert!((old.h / d.h - 1.0).abs() < 1e-10, "{} {}", old.h, d.h);
+                checked += 1;
+            }
+        }
+        assert!(checked > 2000, "{checked}");
     }
 
     #[test]
