@@ -679,7 +679,8 @@ impl<const D: usize> Simulation<D> {
         })
     }
 
-    /// Search radii from the current smoothing lengths.
+    /// First guesses of h (the last h times its last step-to-step ratio, bounded) and the
+    /// search radii around them.
     fn reset_search(&mut self) {
         for i in 0..self.h.len() {
             let (h, hp) = (self.h[i], self.h_prev[i]);
@@ -1210,6 +1211,7 @@ mod tests {
                 continue;
             }
             // far from the open ends, which the rarefactions from the edges have not reached
+            // (no reordering before step 16, so index i is the same particle as in h_last)
             for i in (0..n).filter(|&i| (sim.x[i][0] - 0.5).abs() < 0.3) {
                 let d = sim.dens[i].o.d;
                 assert!(
