@@ -88,9 +88,10 @@ const MAX_GROWTH: f64 = 1.1;
 const REORDER_EVERY: u64 = 16;
 
 /// The part of a simulation's state that the next step reads, in internal (cell) order: the
-/// evolved fields, the accelerations and du/dt of the last force evaluation (for the first
-/// kick), the density and pressure (for snapshots) and the step bookkeeping. Everything else
-/// is rebuilt from these by the next evaluation.
+/// evolved fields, the h before the last (for the next start of the h solve), the accelerations
+/// and du/dt of the last force evaluation (for the first kick), the density and pressure (for
+/// snapshots) and the step bookkeeping. Everything else is rebuilt from these by the next
+/// evaluation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimState<const D: usize> {
     pub t: f64,
@@ -1182,8 +1183,8 @@ mod tests {
 
     /// In a uniform expansion h grows by the same factor every step, so the extrapolated start
     /// is off by O((dt div v)^2) only: with the 1e-8 tolerance two Newton iterations suffice
-    /// where the last h as start (off by O(dt div v), about 2e-3 here) needs three, and the
-    /// roots agree with those of the old start far inside the tolerance.
+    /// where the last h as start (off by O(dt div v)) needs three, and the roots agree with
+    /// those of the old start far inside the tolerance.
     #[test]
     fn extrapolated_start_saves_an_h_iteration_in_a_uniform_expansion() {
         let n = 400;

@@ -23,7 +23,7 @@ pub struct DensityInput<'a> {
     pub m: &'a [f64],
     /// Predicted specific internal energy.
     pub u: &'a [f64],
-    /// Smoothing lengths of the last evaluation (first guesses).
+    /// First guesses of h (the last h extrapolated by its last change).
     pub h: &'a [f64],
     /// Search radii: the h solve's bracket.
     pub search: &'a [f64],
