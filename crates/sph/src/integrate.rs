@@ -14,16 +14,16 @@ use crate::gradient::{
 };
 use crate::kernel::{Kernel, ball_factor, with_kernel};
 use crate::limiter::{FirstOrder, Minmod, Superbee, VanAlbada, VanLeer};
-use crate::neighbours::{CellGrid, NeighbourList, build_lists};
+use crate::neighbours::CellGrid;
 use crate::particles::{Particles, Snapshot};
 use crate::scheme::disph::Disph;
 use crate::scheme::gsph::{Gsph, GsphPair};
 use crate::scheme::ssph::{Ssph, SsphPair};
 use crate::scheme::{
-    DensityInput, DensityOut, Force, Formulation, PairInput, Scheme, Viscosity, pairwise_forces,
-    viscosity, with_formulation,
+    DensityInput, DensityOut, Force, Formulation, PairInput, Scheme, Viscosity, block_log2,
+    pairwise_forces, viscosity, with_formulation,
 };
-use crate::smoothing::{Geometry, HStatus, PairIds, PairList, gather_into};
+use crate::smoothing::{Geometry, HStatus, PairIds, PairList};
 
 /// Map the internal (cell-ordered) particle indices of a failure to the particles' original
 /// indices.
@@ -71,6 +71,10 @@ pub struct Counters {
     pub ia_fallback_steps: u64,
     /// GSPH: pairs whose reconstruction went non-positive and were done first order.
     pub first_order_pairs: u64,
+    /// Pair records recomputed by the gathers of their upper particle because they had left
+    /// the window of kept records (pairs across a periodic wrap of the cell order, mostly).
+    #[serde(default)]
+    pub recomputed_pairs: u64,
 }
 
 /// Ratio of the neighbour search radius to the first guess of h (the last h extrapolated by
@@ -147,6 +151,8 @@ pub struct Simulation<const D: usize> {
     ssph_pairs: Vec<SsphPair<D>>,
     gsph_pairs: Vec<GsphPair<D>>,
     pair_ids: PairIds,
+    /// Particles per block of the pair-record window (log2).
+    record_block_log2: u32,
     force: Vec<Force<D>>,
     /// The scheme's per-particle factor of the pair terms (see `forces_with`).
     terms: Vec<f64>,
@@ -157,9 +163,8 @@ pub struct Simulation<const D: usize> {
     /// First guesses of the h solve.
     h_guess: Vec<f64>,
     grid: CellGrid<D>,
-    /// Candidates of the h solve (within the search radii).
-    list: NeighbourList,
-    /// Distances along `list`; after the density pass only the interacting pairs.
+    /// Candidates of the h solve (within the search radii) with their distances; after the
+    /// density pass only the interacting pairs.
     pairs: PairList,
     t: f64,
     step: u64,
@@ -232,6 +237,7 @@ impl<const D: usize> Simulation<D> {
             ssph_pairs: Vec::new(),
             gsph_pairs: Vec::new(),
             pair_ids: PairIds::default(),
+            record_block_log2: block_log2(n),
             force: Vec::with_capacity(n),
             terms: Vec::with_capacity(n),
             dens: Vec::with_capacity(n),
@@ -239,7 +245,6 @@ impl<const D: usize> Simulation<D> {
             h_prev,
             h_guess: vec![0.0; n],
             grid: CellGrid::new(),
-            list: NeighbourList::default(),
             pairs: PairList::default(),
             t: 0.0,
             step: 0,
@@ -579,19 +584,10 @@ impl<const D: usize> Simulation<D> {
                     ),
                 });
             }
-            let (grid, list) = (&mut self.grid, &mut self.list);
-            let (x, search, domain) = (&self.x, &self.search, &self.domain);
-            self.pool
-                .install(|| build_lists(grid, x, search, domain, list));
-            let (x, m, up, vp, list, domain, kernel) = (
-                &self.x,
-                &self.m,
-                &self.up,
-                &self.vp,
-                &self.list,
-                &self.domain,
-                &kernel,
-            );
+            let geo = Geometry::new(&self.x, &self.domain);
+            let (grid, pairs, search) = (&mut self.grid, &mut self.pairs, &self.search);
+            self.pool.install(|| pairs.search(grid, &geo, search));
+            let (m, up, vp, kernel) = (&self.m, &self.up, &self.vp, &kernel);
             let inp = DensityInput {
                 m,
                 u: up,
@@ -601,18 +597,15 @@ impl<const D: usize> Simulation<D> {
                 tol: self.cfg.h_tolerance,
             };
             let inp = &inp;
-            let geo = Geometry::new(x, domain);
             let dens = &mut self.dens;
-            let parts = self.pairs.layout(list);
+            let parts = self.pairs.parts();
             self.pool.install(|| {
                 parts
                     .into_par_iter()
                     .with_min_len(128)
                     .enumerate()
                     .map(|(i, (slots, len))| {
-                        let n = gather_into(i, &geo, list, slots);
-                        *len = n as u32;
-                        let buf = &slots[..n];
+                        let buf = &slots[..*len as usize];
                         let o = S::density(kernel, buf, i, inp);
                         let mut balsara = 1.0;
                         if fused_balsara && o.d.status == HStatus::Converged && o.rho > 0.0 {
@@ -845,10 +838,11 @@ impl<const D: usize> Simulation<D> {
                 }
             };
         }
-        let (ssph_pairs, gsph_pairs, ids) = (
+        let (ssph_pairs, gsph_pairs, ids, log2) = (
             &mut self.ssph_pairs,
             &mut self.gsph_pairs,
             &mut self.pair_ids,
+            self.record_block_log2,
         );
         macro_rules! gsph {
             ($limiter:expr) => {{
@@ -857,13 +851,13 @@ impl<const D: usize> Simulation<D> {
                     beta,
                     frho2: terms,
                 };
-                with_gradient!(pairwise_forces, scheme, (gsph_pairs, ids))
+                with_gradient!(pairwise_forces, scheme, (gsph_pairs, ids, log2))
             }};
         }
         match (self.cfg.scheme, self.cfg.effective_limiter()) {
             (SchemeKind::Ssph, _) => {
                 let scheme = Ssph { visc, pterm: terms };
-                with_gradient!(pairwise_forces, scheme, (ssph_pairs, ids))
+                with_gradient!(pairwise_forces, scheme, (ssph_pairs, ids, log2))
             }
             (SchemeKind::Disph, _) => with_gradient!(gather_forces, Disph { visc }),
             (SchemeKind::Gsph, Some(LimiterKind::None)) => gsph!(FirstOrder),
@@ -875,6 +869,7 @@ impl<const D: usize> Simulation<D> {
         for f in &self.force {
             self.counters.pairs += f.pairs as u64;
             self.counters.first_order_pairs += f.first_order_pairs as u64;
+            self.counters.recomputed_pairs += f.recomputed_pairs as u64;
         }
     }
 
@@ -987,6 +982,7 @@ fn gather_forces<S: Scheme<D>, G: PairGradient<D>, const D: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scheme::Window;
 
     /// Slope limiter that takes the second-order path but reconstructs nothing.
     #[derive(Clone, Copy)]
@@ -1051,7 +1047,7 @@ mod tests {
                 &inp,
                 &scheme,
                 &grad,
-                (&mut recs, &mut ids),
+                (&mut recs, &mut ids, sim.record_block_log2),
                 &mut out,
             )
         });
@@ -1178,6 +1174,62 @@ mod tests {
                 other.restore(saved),
                 Err(ConfigError::Checkpoint(_))
             ));
+        }
+    }
+
+    /// Pair records kept in a window of small particle blocks, with the pairs beyond it
+    /// recomputed by their upper particle's gather, give the runs of one block holding every
+    /// record bit for bit, on one thread and two.
+    #[test]
+    fn record_window_runs_equal_whole_record_runs_bit_for_bit() {
+        let domain = Domain::periodic(Vector::<2>::zeros(), Vector::<2>::repeat(1.0));
+        for (scheme, gradient, limiter) in [
+            (SchemeKind::Ssph, GradientKind::Std, None),
+            (
+                SchemeKind::Gsph,
+                GradientKind::IIa,
+                Some(LimiterKind::VanLeer),
+            ),
+        ] {
+            let run = |log2: u32, threads: usize| {
+                let cfg = SolverConfig {
+                    scheme,
+                    gradient,
+                    limiter,
+                    threads,
+                    ..Default::default()
+                };
+                let mut sim = Simulation::new(random_gas(4000, 5), domain, 1.4, &cfg).unwrap();
+                sim.record_block_log2 = log2;
+                sim.recompute().unwrap();
+                sim.advance_until(1.0, &mut |s| match s.step {
+                    20 => ControlFlow::Break(()),
+                    _ => ControlFlow::Continue(()),
+                })
+                .unwrap();
+                let plan = Window::plan(&sim.pairs, log2);
+                (
+                    sim.snapshot(),
+                    sim.counters(),
+                    plan.cap(),
+                    sim.pairs.pair_count(),
+                )
+            };
+            let (whole, c_whole, cap_whole, total) = run(30, 1);
+            assert_eq!(cap_whole, total);
+            assert_eq!(c_whole.recomputed_pairs, 0);
+            for threads in [1, 2] {
+                let (snap, c, cap, total) = run(6, threads);
+                // the ring is a fraction of the records, and some pairs fell outside it
+                assert!(cap < total / 3, "{scheme}: ring {cap} of {total}");
+                assert!(c.recomputed_pairs > 0, "{scheme}");
+                assert_eq!(snap, whole, "{scheme} {gradient}, {threads} threads");
+                let c = Counters {
+                    recomputed_pairs: 0,
+                    ..c
+                };
+                assert_eq!(c, c_whole);
+            }
         }
     }
 

@@ -826,7 +826,9 @@ impl Slab {
             #[cold]
             #[inline(never)]
             fn resize(v: &mut Vec<u32>, need: usize) {
-                let len = need.max(2 * v.len()).max(1024);
+                // every slot up to the new length is written (resident): a slack of 1/8, not
+                // of 1 (with which the slabs of Sedov 32^3 took 1.75 times their use)
+                let len = need.max(v.len() + v.len() / 8).max(1024);
                 v.resize(len, 0);
             }
             if v.len() < need {
@@ -870,12 +872,15 @@ impl Plan {
     }
 }
 
-/// Merge two ascending lists with no common element into `dst` (of their total length).
-#[inline]
-fn merge_disjoint(a: &[u32], b: &[u32], dst: &mut [u32]) {
+/// Merge two ascending lists with no common element into `dst` (of their total length), each
+/// entry j written as `map(j)`.
+#[inline(always)]
+fn merge_disjoint<T>(a: &[u32], b: &[u32], dst: &mut [T], map: impl Fn(u32) -> T) {
     debug_assert_eq!(a.len() + b.len(), dst.len());
     if b.is_empty() {
-        dst.copy_from_slice(a);
+        for (d, &j) in dst.iter_mut().zip(a) {
+            *d = map(j);
+        }
         return;
     }
     // Branch-free: an exhausted side reads as `u32::MAX`, above every index.
@@ -884,7 +889,7 @@ fn merge_disjoint(a: &[u32], b: &[u32], dst: &mut [u32]) {
         let x = a.get(p).copied().unwrap_or(u32::MAX);
         let y = b.get(q).copied().unwrap_or(u32::MAX);
         let take_a = x < y;
-        *slot = if take_a { x } else { y };
+        *slot = map(if take_a { x } else { y });
         p += usize::from(take_a);
         q += usize::from(!take_a);
     }
@@ -1001,16 +1006,40 @@ pub fn build_lists<const D: usize>(
     domain: &Domain<D>,
     out: &mut NeighbourList,
 ) {
-    build_lists_with(grid, x, radius, domain, out, None);
+    let NeighbourList { offsets, indices } = out;
+    build_lists_with(
+        grid,
+        x,
+        radius,
+        domain,
+        (offsets, indices, 0),
+        &|_, j| j,
+        None,
+    );
 }
 
-/// [`build_lists`] with the search plan forced (`None`: chosen from the radii).
-fn build_lists_with<const D: usize>(
+/// The lists of [`build_lists`] written entry by entry as `map(i, j)` for entry j of i's list:
+/// i's entries are `out[offsets[i]..offsets[i + 1]]`. A caller that needs something of every
+/// pair (its distance) takes it here, and no index list is kept beside its own.
+pub fn build_mapped<T: Copy + Send + Sync, const D: usize>(
     grid: &mut CellGrid<D>,
     x: &[Vector<D>],
     radius: &[f64],
     domain: &Domain<D>,
-    out: &mut NeighbourList,
+    (offsets, out, fill): (&mut Vec<usize>, &mut Vec<T>, T),
+    map: &(impl Fn(usize, u32) -> T + Sync),
+) {
+    build_lists_with(grid, x, radius, domain, (offsets, out, fill), map, None);
+}
+
+/// [`build_mapped`] with the search plan forced (`None`: chosen from the radii).
+fn build_lists_with<T: Copy + Send + Sync, const D: usize>(
+    grid: &mut CellGrid<D>,
+    x: &[Vector<D>],
+    radius: &[f64],
+    domain: &Domain<D>,
+    (offsets, out, fill): (&mut Vec<usize>, &mut Vec<T>, T),
+    map: &(impl Fn(usize, u32) -> T + Sync),
     plan: Option<Plan>,
 ) {
     assert_eq!(
@@ -1042,15 +1071,15 @@ fn build_lists_with<const D: usize>(
     // With equal radii `d < r_i` iff `d < r_j`: no one-way pairs.
     let one_way = rmin < rmax;
 
-    out.offsets.resize(n + 1, 0);
-    out.offsets[0] = 0;
+    offsets.resize(n + 1, 0);
+    offsets[0] = 0;
     let mut chunks = std::mem::take(&mut grid.chunks);
     chunks.resize_with(n.div_ceil(CHUNK), Slab::default);
     {
         let grid = &*grid;
         chunks
             .par_iter_mut()
-            .zip(out.offsets[1..].par_chunks_mut(CHUNK))
+            .zip(offsets[1..].par_chunks_mut(CHUNK))
             .enumerate()
             .for_each(|(c, (slab, counts))| {
                 slab.used = 0;
@@ -1087,7 +1116,7 @@ fn build_lists_with<const D: usize>(
             });
     }
     grid.chunks = chunks;
-    grid.assemble(out);
+    grid.assemble(offsets, out, fill, map);
 }
 
 /// Gather the lists of particles `first..first + counts.len()` into `slab` with `gather(i,
@@ -1108,21 +1137,39 @@ fn fill_chunk(
 }
 
 impl<const D: usize> CellGrid<D> {
-    /// Concatenate the chunks' lists into `out` (whose `offsets[1..]` hold the per-particle
-    /// counts of the gather), merging in the transposed one-way pairs if there are any.
-    fn assemble(&mut self, out: &mut NeighbourList) {
-        let n = out.offsets.len() - 1;
+    /// Concatenate the chunks' lists into `out` as `map(i, j)` (`offsets[1..]` holds the
+    /// per-particle counts of the gather, and then the list ends), merging in the transposed
+    /// one-way pairs if there are any.
+    fn assemble<T: Copy + Send + Sync>(
+        &mut self,
+        offsets: &mut [usize],
+        out: &mut Vec<T>,
+        fill: T,
+        map: &(impl Fn(usize, u32) -> T + Sync),
+    ) {
+        let n = offsets.len() - 1;
         let chunks = &self.chunks;
         let total_one: usize = chunks.iter().map(|s| s.one_used).sum();
         if total_one == 0 {
             for i in 0..n {
-                out.offsets[i + 1] += out.offsets[i];
+                offsets[i + 1] += offsets[i];
             }
-            out.indices.resize(out.offsets[n], 0);
-            let dst = split_lens(&mut out.indices, chunks.iter().map(|s| s.used));
+            out.resize(offsets[n], fill);
+            let dst = split_lens(out, chunks.iter().map(|s| s.used));
+            let offsets = &*offsets;
             dst.into_par_iter()
                 .zip(chunks.par_iter())
-                .for_each(|(d, s)| d.copy_from_slice(&s.data[..s.used]));
+                .enumerate()
+                .for_each(|(c, (d, s))| {
+                    let first = c * CHUNK;
+                    let base = offsets[first];
+                    for i in first..(first + CHUNK).min(n) {
+                        let (lo, hi) = (offsets[i] - base, offsets[i + 1] - base);
+                        for (d, &j) in d[lo..hi].iter_mut().zip(&s.data[lo..hi]) {
+                            *d = map(i, j);
+                        }
+                    }
+                });
             return;
         }
 
@@ -1159,12 +1206,12 @@ impl<const D: usize> CellGrid<D> {
         }
 
         for i in 0..n {
-            out.offsets[i + 1] += out.offsets[i] + (start[i + 1] - start[i]);
+            offsets[i + 1] += offsets[i] + (start[i + 1] - start[i]);
         }
-        out.indices.resize(out.offsets[n], 0);
-        let offsets = &out.offsets;
+        out.resize(offsets[n], fill);
+        let offsets = &*offsets;
         let dst = split_lens(
-            &mut out.indices,
+            out,
             (0..chunks.len()).map(|c| offsets[((c + 1) * CHUNK).min(n)] - offsets[c * CHUNK]),
         );
         let (start, sources) = (&*start, &*sources);
@@ -1174,30 +1221,23 @@ impl<const D: usize> CellGrid<D> {
             .for_each(|(c, (d, s))| {
                 let first = c * CHUNK;
                 let base = offsets[first];
-                // Lists without one-way entries are copied in runs; `done` slots are written.
-                let (mut read, mut done) = (0, 0);
+                let mut read = 0;
                 for i in first..(first + CHUNK).min(n) {
                     let (e0, e1) = (start[i], start[i + 1]);
-                    if e0 == e1 {
-                        continue;
-                    }
                     let (lo, hi) = (offsets[i] - base, offsets[i + 1] - base);
-                    let pending = lo - done;
-                    d[done..lo].copy_from_slice(&s.data[read..read + pending]);
-                    read += pending;
                     let own = hi - lo - (e1 - e0);
-                    merge_disjoint(&s.data[read..read + own], &sources[e0..e1], &mut d[lo..hi]);
+                    let dst = &mut d[lo..hi];
+                    merge_disjoint(&s.data[read..read + own], &sources[e0..e1], dst, |j| {
+                        map(i, j)
+                    });
                     read += own;
-                    done = hi;
                 }
-                let end = d.len();
-                d[done..].copy_from_slice(&s.data[read..read + end - done]);
             });
     }
 }
 
 /// Split `v` into consecutive parts of lengths `lens` (one per chunk).
-fn split_lens(v: &mut [u32], lens: impl ExactSizeIterator<Item = usize>) -> Vec<&mut [u32]> {
+fn split_lens<T>(v: &mut [T], lens: impl ExactSizeIterator<Item = usize>) -> Vec<&mut [T]> {
     let mut dst = Vec::with_capacity(lens.len());
     let mut rest = v;
     for len in lens {
@@ -1666,7 +1706,9 @@ mod tests {
     ) -> (CellGrid<D>, NeighbourList) {
         let mut grid = CellGrid::new();
         let mut nl = NeighbourList::default();
-        build_lists_with(&mut grid, x, radius, domain, &mut nl, Some(plan));
+        let NeighbourList { offsets, indices } = &mut nl;
+        let sink = (offsets, indices, 0);
+        build_lists_with(&mut grid, x, radius, domain, sink, &|_, j| j, Some(plan));
         assert_same(&nl, &brute_force(x, radius, domain));
         for i in 0..nl.len() {
             assert!(nl.of(i).windows(2).all(|w| w[0] < w[1]), "list {i} order");
@@ -2078,9 +2120,9 @@ mod tests {
             // Split into two disjoint ascending lists and merge back.
             let (a, b): (Vec<u32>, Vec<u32>) = base.iter().partition(|_| g.next() < 0.3);
             let mut out = vec![0; len];
-            merge_disjoint(&a, &b, &mut out);
+            merge_disjoint(&a, &b, &mut out, |j| j);
             assert_eq!(out, base);
-            merge_disjoint(&b, &a, &mut out);
+            merge_disjoint(&b, &a, &mut out, |j| j);
             assert_eq!(out, base);
         }
     }

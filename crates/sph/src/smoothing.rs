@@ -2,7 +2,7 @@
 
 use crate::domain::{Domain, Vector};
 use crate::kernel::{Kernel, ball_factor};
-use crate::neighbours::NeighbourList;
+use crate::neighbours::{CellGrid, NeighbourList, build_mapped};
 use rayon::prelude::*;
 
 /// Floor of the grad-h Omega = 1/f (see [`Density::gradh`]).
@@ -44,8 +44,10 @@ impl Density {
 /// One neighbour seen from particle i: distance and index. The separation r_i - r_j is not
 /// kept: it is recomputed from the positions where needed ([`Geometry::dx`]), bit for bit as
 /// `r` was taken: keeping it made the list 2.5 times larger (40 bytes an entry in 3D, not 16),
-/// and the list is a 3D run's largest buffer.
+/// and the list is a 3D run's largest buffer. Packed to 12 bytes, not padded to 16: fields are
+/// read by value only.
 #[derive(Clone, Copy, Debug)]
+#[repr(C, packed(4))]
 pub struct Near {
     pub r: f64,
     pub j: u32,
@@ -96,7 +98,8 @@ impl<'a, const D: usize> Geometry<'a, D> {
 
 /// Per-particle neighbour geometry of one evaluation in one flat buffer laid out like a
 /// [`NeighbourList`]: particle i owns the slots of its list and uses the first `len[i]`, in list
-/// order. Filled once per evaluation so that later passes need not recompute distances.
+/// order. Filled by the search itself ([`PairList::search`]), once per evaluation, so that no
+/// index list is kept beside it and later passes need not recompute distances.
 #[derive(Clone, Debug, Default)]
 pub struct PairList {
     offsets: Vec<usize>,
@@ -137,12 +140,25 @@ impl PairList {
         self.near.len()
     }
 
-    /// Lay the buffer out like `list`; returns every particle's slots and length for filling.
-    pub fn layout(&mut self, list: &NeighbourList) -> Vec<(&mut [Near], &mut u32)> {
-        self.offsets.clone_from(&list.offsets);
-        self.len.resize(list.len(), 0);
-        self.near.resize(list.pairs(), Near { r: 0.0, j: 0 });
-        self.parts()
+    /// Search the candidates within `radius` ([`build_mapped`]) into the buffer, with their
+    /// distances: every particle's length is then its candidate count.
+    pub fn search<const D: usize>(
+        &mut self,
+        grid: &mut CellGrid<D>,
+        geo: &Geometry<'_, D>,
+        radius: &[f64],
+    ) {
+        let fill = Near { r: 0.0, j: 0 };
+        let sink = (&mut self.offsets, &mut self.near, fill);
+        let near = |i: usize, j: u32| Near {
+            r: geo.dx_from(&geo.x[i], j as usize).norm(),
+            j,
+        };
+        build_mapped(grid, geo.x, radius, geo.domain, sink, &near);
+        let n = geo.x.len();
+        self.len.clear();
+        self.len
+            .extend((0..n).map(|i| (self.offsets[i + 1] - self.offsets[i]) as u32));
     }
 
     /// Keep, in order, i's entries with `keep(i, entry)` (in parallel over particles, on the
@@ -195,6 +211,13 @@ impl PairList {
         self.upper_start.last().copied().unwrap_or(0)
     }
 
+    /// Number of the first pair of particle i's entries with j > i (i <= n; at n the pair
+    /// count).
+    #[inline(always)]
+    pub fn first_pair(&self, i: usize) -> usize {
+        self.upper_start[i]
+    }
+
     /// i's entries with j > i and their pair numbers' start.
     #[inline(always)]
     pub fn upper_of(&self, i: usize) -> (&[Near], usize) {
@@ -231,25 +254,83 @@ impl PairIds {
     /// entries with index below j lead its ascending list and are met here in list order, so
     /// a cursor per particle finds each twin without a search.
     pub fn number(&mut self, pairs: &PairList) {
+        self.prepare(pairs);
+        let (_, mut rest) = self.split_at(pairs, 0);
+        rest.number(pairs, 0..pairs.len());
+    }
+
+    /// Size the numbers for `pairs` and reset the cursors; then [`PairIds::split_at`] and
+    /// [`IdsTail::number`] fill them in particle blocks, in order.
+    pub fn prepare(&mut self, pairs: &PairList) {
         let n = pairs.len();
         self.id.resize(pairs.lower_start[n], 0);
-        let cursor = &mut self.cursor;
-        cursor.clear();
-        cursor.extend_from_slice(&pairs.lower_start[..n]);
-        for i in 0..n {
-            let (upper, start) = pairs.upper_of(i);
-            for (k, e) in upper.iter().enumerate() {
-                let j = e.j as usize;
-                self.id[cursor[j]] = (start + k) as u32;
-                cursor[j] += 1;
-            }
-        }
+        self.cursor.clear();
+        self.cursor.extend_from_slice(&pairs.lower_start[..n]);
+    }
+
+    /// The numbers of particles below `first` (complete once the blocks before `first` are
+    /// numbered) and the rest, where numbering the particles from `first` on writes: the
+    /// twins of i's entries with j > i belong to particles j > i.
+    pub fn split_at<'a>(
+        &'a mut self,
+        pairs: &PairList,
+        first: usize,
+    ) -> (IdsHead<'a>, IdsTail<'a>) {
+        let base = pairs.lower_start[first];
+        let (head, tail) = self.id.split_at_mut(base);
+        (
+            IdsHead { id: head },
+            IdsTail {
+                id: tail,
+                base,
+                cursor: &mut self.cursor,
+            },
+        )
     }
 
     /// Pair numbers of i's entries with j < i, aligned with the head of [`PairList::of`].
     #[inline(always)]
     pub fn lower_of(&self, pairs: &PairList, i: usize) -> &[u32] {
         &self.id[pairs.lower_start[i]..pairs.lower_start[i + 1]]
+    }
+}
+
+/// The pair numbers of the particles below a split ([`PairIds::split_at`]).
+#[derive(Clone, Copy, Debug)]
+pub struct IdsHead<'a> {
+    id: &'a [u32],
+}
+
+impl IdsHead<'_> {
+    /// As [`PairIds::lower_of`], for i below the split.
+    #[inline(always)]
+    pub fn lower_of(&self, pairs: &PairList, i: usize) -> &[u32] {
+        &self.id[pairs.lower_start[i]..pairs.lower_start[i + 1]]
+    }
+}
+
+/// The pair numbers from a split on, with the numbering's cursors.
+#[derive(Debug)]
+pub struct IdsTail<'a> {
+    id: &'a mut [u32],
+    /// Entry index of `id[0]`.
+    base: usize,
+    cursor: &'a mut [usize],
+}
+
+impl IdsTail<'_> {
+    /// Number the pairs of particles `range` (at or beyond the split, and after every
+    /// particle before it).
+    pub fn number(&mut self, pairs: &PairList, range: std::ops::Range<usize>) {
+        let (id, cursor, base) = (&mut *self.id, &mut *self.cursor, self.base);
+        for i in range {
+            let (upper, start) = pairs.upper_of(i);
+            for (k, e) in upper.iter().enumerate() {
+                let j = e.j as usize;
+                id[cursor[j] - base] = (start + k) as u32;
+                cursor[j] += 1;
+            }
+        }
     }
 }
 
@@ -511,15 +592,17 @@ mod tests {
         let mut grid = CellGrid::new();
         let mut list = NeighbourList::default();
         build_lists(&mut grid, &x, &search, &domain, &mut list);
+        let geo = Geometry::new(&x, &domain);
         let mut pairs = PairList::default();
-        for (i, (slots, len)) in pairs.layout(&list).into_iter().enumerate() {
-            *len = gather_into(i, &Geometry::new(&x, &domain), &list, slots) as u32;
-        }
+        pairs.search(&mut CellGrid::new(), &geo, &search);
         let keep = |i: usize, e: &Near| e.r < h[i].max(h[e.j as usize]);
         let mut expect = Vec::new();
         let mut buf = Vec::new();
         for i in 0..n {
-            gather(i, &Geometry::new(&x, &domain), &list, &mut buf);
+            gather(i, &geo, &list, &mut buf);
+            // the search's entries are the list's with the gather's distances, bit for bit
+            let bits = |v: &[Near]| v.iter().map(|e| (e.j, e.r.to_bits())).collect::<Vec<_>>();
+            assert_eq!(bits(pairs.of(i)), bits(&buf), "particle {i}");
             expect.push(
                 buf.iter()
                     .filter(|e| keep(i, e))

@@ -155,7 +155,7 @@ impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
         }
     };
 
-    #[inline]
+    #[inline(always)]
     fn record<G: PairGradient<D>>(
         &self,
         inp: &PairInput<'_, D>,

@@ -7,6 +7,9 @@ pub mod disph;
 pub mod gsph;
 pub mod ssph;
 pub mod viscosity;
+mod window;
+
+pub(crate) use window::block_log2;
 
 pub use viscosity::Viscosity;
 
@@ -16,7 +19,8 @@ use crate::config::{GradientKind, SolverConfig};
 use crate::domain::Vector;
 use crate::gradient::{Moments, PairGradient};
 use crate::kernel::Kernel;
-use crate::smoothing::{Density, Geometry, Near, PairIds, PairList, solve_h};
+use crate::smoothing::{Density, Geometry, IdsHead, Near, PairIds, PairList, solve_h};
+pub(crate) use window::Window;
 
 /// What one particle's density pass reads besides its candidates.
 pub struct DensityInput<'a> {
@@ -187,6 +191,8 @@ pub struct Force<const D: usize> {
     pub pairs: u32,
     /// GSPH pairs whose reconstruction left rho or p non-positive (done first order).
     pub first_order_pairs: u32,
+    /// Pair records recomputed by this gather: their twin had left the record window.
+    pub recomputed_pairs: u32,
 }
 
 impl<const D: usize> Force<D> {
@@ -197,6 +203,7 @@ impl<const D: usize> Force<D> {
             vsig: 2.0 * c,
             pairs: 0,
             first_order_pairs: 0,
+            recomputed_pairs: 0,
         }
     }
 }
@@ -231,70 +238,196 @@ pub trait Pairwise<const D: usize>: Sync {
         I: Iterator<Item = (&'r Near, &'r Self::Rec, bool)>;
 }
 
-/// Every particle's force under a [`Pairwise`] scheme: the pair records (in parallel over
-/// particles, each writing its own numbered range) beside the (sequential) pair numbering,
-/// then the per-particle gathers.
+/// Every particle's force under a [`Pairwise`] scheme, in stages over blocks of 2^`block_log2`
+/// particles ([`Window`]): stage s takes block s's records (in parallel over its particles,
+/// each writing its own numbered range of the ring) and pair numbers (sequential) beside block
+/// s - 1's gathers. The records of the blocks a gather can still need stay in the ring; a
+/// gather recomputes those that left it (counted in [`Force::recomputed_pairs`]).
 pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
     pool: &rayon::ThreadPool,
     inp: &PairInput<'_, D>,
     scheme: &S,
     grad: &G,
-    (recs, ids): (&mut Vec<S::Rec>, &mut PairIds),
+    (recs, ids, block_log2): (&mut Vec<S::Rec>, &mut PairIds, u32),
     out: &mut Vec<Force<D>>,
 ) {
     let pairs = inp.pairs;
     let n = pairs.len();
-    recs.resize(pairs.pair_count(), S::EMPTY);
-    // per particle, its records done at first order: counted here so that the records, which
-    // the gathers read by number out of cache, need no flag
-    let mut first_order = vec![0u32; n];
-    let mut parts = Vec::with_capacity(n);
-    let mut rest = &mut recs[..];
-    for i in 0..n {
+    let win = Window::plan(pairs, block_log2);
+    recs.resize(win.cap(), S::EMPTY);
+    ids.prepare(pairs);
+    out.clear();
+    out.resize(n, Force::at_rest(0.0));
+    let win = &win;
+    let blocks = win.blocks();
+    pool.install(|| {
+        for s in 0..=blocks {
+            let (slots, here) = match s < blocks {
+                true => (win.slots(s), win.particles(s)),
+                false => (recs.len()..recs.len(), n..n),
+            };
+            let (left, rest) = recs.split_at_mut(slots.start);
+            let (mid, right) = rest.split_at_mut(slots.len());
+            let ring = Ring {
+                left,
+                right,
+                gap: slots.end,
+            };
+            let (head, mut tail) = ids.split_at(pairs, here.start);
+            let (done, todo) = out.split_at_mut(here.start);
+            let todo = &mut todo[..here.len()];
+            let gathers = match s {
+                0 => None,
+                _ => {
+                    let prev = win.particles(s - 1);
+                    Some((s - 1, prev.start, &mut done[prev]))
+                }
+            };
+            rayon::join(
+                || {
+                    rayon::join(
+                        || records(inp, scheme, grad, here.start, mid, todo),
+                        || tail.number(pairs, here.clone()),
+                    )
+                },
+                || {
+                    let Some((b, first, dst)) = gathers else {
+                        return;
+                    };
+                    let view = (win, &ring, &head);
+                    dst.par_iter_mut()
+                        .with_min_len(128)
+                        .enumerate()
+                        .for_each_init(Vec::new, |scratch, (k, o)| {
+                            *o = gather(inp, scheme, grad, view, scratch, b, first + k, o);
+                        });
+                },
+            );
+        }
+    });
+}
+
+/// The ring as seen while one block writes its slots (`left` ends where they start, `right`
+/// starts at `gap`).
+struct Ring<'a, R> {
+    left: &'a [R],
+    right: &'a [R],
+    gap: usize,
+}
+
+impl<R> Ring<'_, R> {
+    #[inline(always)]
+    fn get(&self, slot: usize) -> &R {
+        match slot < self.left.len() {
+            true => &self.left[slot],
+            false => &self.right[slot - self.gap],
+        }
+    }
+
+    /// `len` slots from `slot`, which lie on one side of the writing block.
+    #[inline(always)]
+    fn run(&self, slot: usize, len: usize) -> &[R] {
+        match slot < self.left.len() {
+            true => &self.left[slot..slot + len],
+            false => &self.right[slot - self.gap..slot - self.gap + len],
+        }
+    }
+}
+
+/// The records of particles `first..` (one block), each into its own consecutive slots of
+/// `dst`, with the count of those done at first order in `out`'s
+/// [`Force::first_order_pairs`] (outside the records, which the gathers read out of cache).
+fn records<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
+    inp: &PairInput<'_, D>,
+    scheme: &S,
+    grad: &G,
+    first: usize,
+    dst: &mut [S::Rec],
+    out: &mut [Force<D>],
+) {
+    let pairs = inp.pairs;
+    let mut parts = Vec::with_capacity(out.len());
+    let mut rest = dst;
+    for i in first..first + out.len() {
         let (head, tail) = rest.split_at_mut(pairs.upper_of(i).0.len());
         parts.push(head);
         rest = tail;
     }
-    pool.install(|| {
-        rayon::join(
-            || {
-                parts
-                    .into_par_iter()
-                    .zip(&mut first_order)
-                    .with_min_len(128)
-                    .enumerate()
-                    .for_each(|(i, (dst, count))| {
-                        for (d, e) in dst.iter_mut().zip(pairs.upper_of(i).0) {
-                            let flagged;
-                            (*d, flagged) = scheme.record(inp, grad, i, e);
-                            *count += flagged as u32;
-                        }
-                    })
-            },
-            || ids.number(pairs),
-        )
-    });
-    let (recs, ids, first_order) = (&*recs, &*ids, &first_order);
-    pool.install(|| {
-        (0..n)
-            .into_par_iter()
-            .with_min_len(128)
-            .map(|i| {
-                // list order: the entries with j < i lead, their records found by number;
-                // i's own records follow, consecutive
-                let (upper, start) = pairs.upper_of(i);
-                let lower = pairs.of(i)[..pairs.of(i).len() - upper.len()].iter();
-                let lower = lower.zip(ids.lower_of(pairs, i));
-                let lower = lower.map(|(e, &id)| (e, &recs[id as usize], false));
-                let own = &recs[start..start + upper.len()];
-                let own = upper.iter().zip(own).map(|(e, r)| (e, r, true));
-                Force {
-                    first_order_pairs: first_order[i],
-                    ..scheme.gather(inp, i, lower.chain(own))
-                }
-            })
-            .collect_into_vec(out);
-    });
+    parts
+        .into_par_iter()
+        .zip(out)
+        .with_min_len(128)
+        .enumerate()
+        .for_each(|(k, (dst, o))| {
+            let i = first + k;
+            let mut count = 0;
+            for (d, e) in dst.iter_mut().zip(pairs.upper_of(i).0) {
+                let flagged;
+                (*d, flagged) = scheme.record(inp, grad, i, e);
+                count += flagged as u32;
+            }
+            o.first_order_pairs = count;
+        });
+}
+
+/// i's force (i in block b) in list order: the entries with j < i lead, their records found
+/// by number in the ring, or, for the lowest j whose records left it (a prefix: lists
+/// ascend), recomputed into `scratch`; i's own records follow, consecutive.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gather<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
+    inp: &PairInput<'_, D>,
+    scheme: &S,
+    grad: &G,
+    (win, ring, ids): (&Window, &Ring<'_, S::Rec>, &IdsHead<'_>),
+    scratch: &mut Vec<S::Rec>,
+    b: usize,
+    i: usize,
+    o: &Force<D>,
+) -> Force<D> {
+    let pairs = inp.pairs;
+    let (upper, start) = pairs.upper_of(i);
+    let all = pairs.of(i);
+    let lower = &all[..all.len() - upper.len()];
+    let ids = ids.lower_of(pairs, i);
+    let far = lower
+        .iter()
+        .take_while(|e| !win.holds(b, e.j as usize))
+        .count();
+    scratch.clear();
+    scratch.extend(
+        lower[..far]
+            .iter()
+            .map(|e| recompute(inp, scheme, grad, e.j as usize, e.r, i)),
+    );
+    let far_recs = lower[..far].iter().zip(scratch.iter());
+    let near = lower[far..].iter().zip(&ids[far..]);
+    let near_recs = near.map(|(e, &id)| (e, ring.get(win.slot(e.j as usize, id as usize))));
+    let lower = far_recs.chain(near_recs).map(|(e, r)| (e, r, false));
+    let own = ring.run(win.slot(i, start), upper.len());
+    let own = upper.iter().zip(own).map(|(e, r)| (e, r, true));
+    let f = scheme.gather(inp, i, lower.chain(own));
+    Force {
+        first_order_pairs: o.first_order_pairs,
+        recomputed_pairs: far as u32,
+        ..f
+    }
+}
+
+/// The record of pair (j, i), j < i, as j took it: its separation is i's negated bit for bit,
+/// so r is the same. Out of line: the few pairs beyond the window take this path, and the
+/// records pass keeps `record` inlined.
+#[cold]
+#[inline(never)]
+fn recompute<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
+    inp: &PairInput<'_, D>,
+    scheme: &S,
+    grad: &G,
+    j: usize,
+    r: f64,
+    i: usize,
+) -> S::Rec {
+    scheme.record(inp, grad, j, &Near { r, j: i as u32 }).0
 }
 
 /// Visit i's interacting neighbours (r < max(h_i, h_j)) in list order with

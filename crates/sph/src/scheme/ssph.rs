@@ -50,7 +50,7 @@ impl<const D: usize> Pairwise<D> for Ssph<'_> {
         s: 0.0,
     };
 
-    #[inline]
+    #[inline(always)]
     fn record<G: PairGradient<D>>(
         &self,
         inp: &PairInput<'_, D>,
