@@ -15,7 +15,7 @@ use crate::interrupt;
 use crate::paraview;
 use crate::record::{
     FailureRecord, RunRecord, RunSpec, code_version, profiles_csv, read_record, write_atomic,
-    write_json,
+    write_atomic_with, write_json,
 };
 use crate::snapshot_file::{self, Format};
 use crate::solver::{self, Method, Solver};
@@ -656,10 +656,9 @@ fn run_dim<const D: usize>(
         if is_output && let Some(d) = &dirs {
             let stem = output_stem(done.snapshots.len(), t_stop);
             let rel = format!("snapshots/{stem}.{format}");
-            write_atomic(
-                &d.staging.join(&rel),
-                &snapshot_file::encode(&snap, format)?,
-            )?;
+            write_atomic_with(&d.staging.join(&rel), |w| {
+                snapshot_file::write(&snap, format, w)
+            })?;
             done.snapshots.push(rel);
             if let Some(series) = &mut done.paraview {
                 let file = format!("{stem}.vtu");

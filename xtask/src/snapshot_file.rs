@@ -10,7 +10,7 @@
 use anyhow::{Context, Result, bail, ensure};
 use ndarray::Array1;
 use ndarray_npy::{NpzReader, NpzWriter};
-use std::io::Cursor;
+use std::io::{Cursor, Seek, Write};
 use std::path::Path;
 
 use sph::{Snapshot, Vector};
@@ -80,17 +80,16 @@ pub fn columns<const D: usize>() -> Vec<String> {
 
 /// The float columns of `s` in [`columns`] order (all but the tag).
 fn float_columns<const D: usize>(s: &Snapshot<D>) -> Vec<Vec<f64>> {
-    let mut cols: Vec<Vec<f64>> = Vec::with_capacity(2 * D + 5);
-    for k in 0..D {
-        cols.push(s.x.iter().map(|x| x[k]).collect());
+    (0..2 * D + 5).map(|k| float_column(s, k)).collect()
+}
+
+/// Float column k of `s` in [`columns`] order.
+fn float_column<const D: usize>(s: &Snapshot<D>, k: usize) -> Vec<f64> {
+    match k {
+        k if k < D => s.x.iter().map(|x| x[k]).collect(),
+        k if k < 2 * D => s.v.iter().map(|v| v[k - D]).collect(),
+        k => [&s.m, &s.rho, &s.p, &s.u, &s.h][k - 2 * D].clone(),
     }
-    for k in 0..D {
-        cols.push(s.v.iter().map(|v| v[k]).collect());
-    }
-    for c in [&s.m, &s.rho, &s.p, &s.u, &s.h] {
-        cols.push(c.clone());
-    }
-    cols
 }
 
 /// Rebuild a snapshot from its float columns (in [`columns`] order) and tags.
@@ -115,17 +114,30 @@ fn from_columns<const D: usize>(t: f64, cols: Vec<Vec<f64>>, tag: Vec<u32>) -> S
 }
 
 /// The file's bytes in `format`.
+#[cfg(test)]
 pub fn encode<const D: usize>(s: &Snapshot<D>, format: Format) -> Result<Vec<u8>> {
+    let mut out = Cursor::new(Vec::new());
+    write(s, format, &mut out)?;
+    Ok(out.into_inner())
+}
+
+/// Write the file in `format` to `w`. npz builds one column at a time, straight into `w`: a
+/// large run's output then costs one column beside the snapshot, not two more copies of it.
+pub fn write<const D: usize>(
+    s: &Snapshot<D>,
+    format: Format,
+    w: &mut (impl Write + Seek),
+) -> Result<()> {
     match format {
-        Format::Csv => csv_bytes(s),
-        Format::Npz => npz_bytes(s),
+        Format::Csv => csv_write(s, w),
+        Format::Npz => npz_write(s, w),
     }
 }
 
-fn csv_bytes<const D: usize>(s: &Snapshot<D>) -> Result<Vec<u8>> {
+fn csv_write<const D: usize>(s: &Snapshot<D>, out: &mut impl Write) -> Result<()> {
     let header = columns::<D>();
     let cols = float_columns(s);
-    let mut w = csv::Writer::from_writer(Vec::new());
+    let mut w = csv::Writer::from_writer(out);
     w.write_record(&header)?;
     let mut row: Vec<String> = Vec::with_capacity(header.len());
     for i in 0..s.len() {
@@ -134,19 +146,21 @@ fn csv_bytes<const D: usize>(s: &Snapshot<D>) -> Result<Vec<u8>> {
         row.push(s.tag[i].to_string());
         w.write_record(&row)?;
     }
-    w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))
+    w.flush()?;
+    Ok(())
 }
 
-fn npz_bytes<const D: usize>(s: &Snapshot<D>) -> Result<Vec<u8>> {
+fn npz_write<const D: usize>(s: &Snapshot<D>, w: &mut (impl Write + Seek)) -> Result<()> {
     let names = columns::<D>();
-    let mut npz = NpzWriter::new(Cursor::new(Vec::new()));
-    for (name, col) in names.iter().zip(float_columns(s)) {
-        npz.add_array(name.as_str(), &Array1::from(col))?;
+    let mut npz = NpzWriter::new(w);
+    for (k, name) in names.iter().take(2 * D + 5).enumerate() {
+        npz.add_array(name.as_str(), &Array1::from(float_column(s, k)))?;
     }
-    npz.add_array("tag", &Array1::from(s.tag.clone()))?;
+    npz.add_array("tag", &ndarray::ArrayView1::from(&s.tag[..]))?;
     // numpy users also want the time; CSV keeps it in the file name only
     npz.add_array("t", &ndarray::arr0(s.t))?;
-    Ok(npz.finish()?.into_inner())
+    npz.finish()?;
+    Ok(())
 }
 
 /// The time in a snapshot file name, `KKKK-t<T>.<ext>` (CSV files carry it nowhere else).
