@@ -72,7 +72,7 @@ pub struct Counters {
     /// GSPH: pairs whose reconstruction went non-positive and were done first order.
     pub first_order_pairs: u64,
     /// Pair records recomputed by the gathers of their upper particle because they had left
-    /// the window of kept records (pairs across a periodic wrap of the cell order, mostly).
+    /// the window of kept records (pairs far apart in the cell order, e.g. across its wrap).
     #[serde(default)]
     pub recomputed_pairs: u64,
 }

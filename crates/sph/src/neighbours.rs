@@ -1007,15 +1007,7 @@ pub fn build_lists<const D: usize>(
     out: &mut NeighbourList,
 ) {
     let NeighbourList { offsets, indices } = out;
-    build_lists_with(
-        grid,
-        x,
-        radius,
-        domain,
-        (offsets, indices, 0),
-        &|_, j| j,
-        None,
-    );
+    build_mapped(grid, x, radius, domain, (offsets, indices, 0), &|_, j| j);
 }
 
 /// The lists of [`build_lists`] written entry by entry as `map(i, j)` for entry j of i's list:

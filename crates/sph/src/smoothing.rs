@@ -287,12 +287,6 @@ impl PairIds {
             },
         )
     }
-
-    /// Pair numbers of i's entries with j < i, aligned with the head of [`PairList::of`].
-    #[inline(always)]
-    pub fn lower_of(&self, pairs: &PairList, i: usize) -> &[u32] {
-        &self.id[pairs.lower_start[i]..pairs.lower_start[i + 1]]
-    }
 }
 
 /// The pair numbers of the particles below a split ([`PairIds::split_at`]).
@@ -302,7 +296,8 @@ pub struct IdsHead<'a> {
 }
 
 impl IdsHead<'_> {
-    /// As [`PairIds::lower_of`], for i below the split.
+    /// Pair numbers of i's entries with j < i (i below the split), aligned with the head of
+    /// [`PairList::of`].
     #[inline(always)]
     pub fn lower_of(&self, pairs: &PairList, i: usize) -> &[u32] {
         &self.id[pairs.lower_start[i]..pairs.lower_start[i + 1]]
@@ -624,6 +619,7 @@ mod tests {
         assert!(upper_total > 5 * n, "{upper_total} pairs: too few to test");
         let mut ids = PairIds::default();
         ids.number(&pairs);
+        let (ids, _) = ids.split_at(&pairs, n);
         let mut lower_total = 0;
         for i in 0..n {
             let lower = ids.lower_of(&pairs, i);

@@ -3,8 +3,8 @@
 //! taken in stage b and its gathers run in stage b + 1, beside block b + 1's records. A record
 //! is read by its two particles' gathers; the lower one's comes one stage after it was taken,
 //! the upper one's as many stages later as the blocks lie apart. So the records need only be
-//! kept for a window of blocks, in a ring; a gather whose twin record has left the ring (a
-//! pair across a periodic wrap of the cell order, mostly) recomputes it, bit for bit.
+//! kept for a window of blocks, in a ring; a gather whose twin record has left the ring (a pair
+//! far apart in the cell order, e.g. across its periodic wrap) recomputes it, bit for bit.
 
 use crate::smoothing::PairList;
 
