@@ -3,6 +3,7 @@
 //! cloud lattice is the wind's shrunk by chi^(1/3). The cloud mass fraction is tracked over
 //! time. `docs/problems.md`.
 
+use sph::math;
 use std::f64::consts::PI;
 
 use sph::{Domain, Particles, Snapshot, Vector};
@@ -91,7 +92,7 @@ impl Blob {
     /// The wind lattice spacing for n wind particles per R_cl, and the cloud's.
     pub fn spacings(&self, n: usize) -> (f64, f64) {
         let dx = self.r_cloud / n as f64;
-        (dx, dx / self.chi.cbrt())
+        (dx, dx / math::cbrt(self.chi))
     }
 
     /// Mass of the particles counted as cloud: rho > 0.64 rho_cl and u < 0.9 u_w.
@@ -112,14 +113,14 @@ impl Blob {
         if s.abs() >= 1.0 {
             return Vector::<3>::zeros();
         }
-        let theta = (d[2] / r).clamp(-1.0, 1.0).acos();
-        let phi = d[1].atan2(d[0]);
+        let theta = math::acos((d[2] / r).clamp(-1.0, 1.0));
+        let phi = math::atan2(d[1], d[0]);
         // compact cos^2 bump across the surface
-        let shell = (0.5 * PI * s).cos().powi(2);
+        let shell = math::cos(0.5 * PI * s).powi(2);
         let a = self.perturbation
             * self.v_wind()
-            * (MODE_THETA * theta).cos()
-            * (MODE_PHI * phi).cos()
+            * math::cos(MODE_THETA * theta)
+            * math::cos(MODE_PHI * phi)
             * shell;
         d * (a / r)
     }

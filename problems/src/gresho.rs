@@ -2,6 +2,7 @@
 //! rotating flow whose pressure gradient balances the centrifugal force exactly, on a periodic
 //! unit square of uniform density. Any change of the profile is numerical. `docs/problems.md`.
 
+use sph::math;
 use std::f64::consts::PI;
 
 use sph::{Domain, Particles, Snapshot, Vector};
@@ -49,9 +50,9 @@ impl Gresho {
         if r < 0.2 {
             p0 + 12.5 * r * r
         } else if r < 0.4 {
-            p0 + 4.0 + 12.5 * r * r - 20.0 * r + 4.0 * (5.0 * r).ln()
+            p0 + 4.0 + 12.5 * r * r - 20.0 * r + 4.0 * math::ln(5.0 * r)
         } else {
-            p0 - 2.0 + 4.0 * 2f64.ln()
+            p0 - 2.0 + 4.0 * math::ln(2f64)
         }
     }
 
@@ -271,7 +272,7 @@ mod tests {
                 "[{a}, {b}]: dp {dp} vs int rho vphi^2/r dr {integral}"
             );
         }
-        assert!((g.pressure(0.45) - (3.0 + 4.0 * 2f64.ln())).abs() < 1e-15);
+        assert!((g.pressure(0.45) - (3.0 + 4.0 * math::ln(2f64))).abs() < 1e-15);
     }
 
     #[test]

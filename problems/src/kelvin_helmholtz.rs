@@ -3,6 +3,7 @@
 //! perturbation of amplitude 0.025. Equal masses. The growth of the seeded mode is measured
 //! against linear theory. `docs/problems.md`.
 
+use sph::math;
 use std::f64::consts::PI;
 
 use sph::{Domain, Particles, Snapshot, Vector};
@@ -83,10 +84,10 @@ impl KelvinHelmholtz {
             } else {
                 (0.75 - y).abs()
             };
-            let w = s.m[i] / s.rho[i] * (-self.k * dist).exp();
+            let w = s.m[i] / s.rho[i] * math::exp(-self.k * dist);
             let vy = s.v[i][1];
-            sn += w * vy * (self.k * x).sin();
-            cs += w * vy * (self.k * x).cos();
+            sn += w * vy * math::sin(self.k * x);
+            cs += w * vy * math::cos(self.k * x);
             d += w;
         }
         2.0 * ((sn / d).powi(2) + (cs / d).powi(2)).sqrt()
@@ -116,8 +117,8 @@ pub fn growth_fit(series: &[(f64, f64)]) -> Option<(f64, f64, f64, usize)> {
     }
     let n = pts.len() as f64;
     let mt = pts.iter().map(|s| s.0).sum::<f64>() / n;
-    let ml = pts.iter().map(|s| s.1.ln()).sum::<f64>() / n;
-    let sxy: f64 = pts.iter().map(|s| (s.0 - mt) * (s.1.ln() - ml)).sum();
+    let ml = pts.iter().map(|s| math::ln(s.1)).sum::<f64>() / n;
+    let sxy: f64 = pts.iter().map(|s| (s.0 - mt) * (math::ln(s.1) - ml)).sum();
     let sxx: f64 = pts.iter().map(|s| (s.0 - mt).powi(2)).sum();
     Some((sxy / sxx, pts[0].0, pts[pts.len() - 1].0, pts.len()))
 }
@@ -170,8 +171,8 @@ impl Problem<2> for KelvinHelmholtz {
 
     fn initial(&self, x: &Vector<2>) -> State<2> {
         let dense = Self::dense(x[1]);
-        let g = |y0: f64| (-((x[1] - y0) / self.width).powi(2)).exp();
-        let vy = self.amplitude * (self.k * x[0]).sin() * (g(0.25) + g(0.75));
+        let g = |y0: f64| math::exp(-((x[1] - y0) / self.width).powi(2));
+        let vy = self.amplitude * math::sin(self.k * x[0]) * (g(0.25) + g(0.75));
         State {
             rho: if dense {
                 self.rho_dense
@@ -308,7 +309,7 @@ mod tests {
         let series: Vec<(f64, f64)> = (0..=100)
             .map(|k| {
                 let t = 0.02 * k as f64;
-                (t, (0.01 * (5.0 * t).exp()).min(0.2))
+                (t, (0.01 * math::exp(5.0 * t)).min(0.2))
             })
             .collect();
         let (rate, t0, t1, k) = growth_fit(&series).unwrap();

@@ -3,6 +3,7 @@
 //! pointwise initial state. The same `n` always gives the same particles in the same order.
 
 use sph::kernel::ball_factor;
+use sph::math;
 use sph::{Particles, Vector, config::default_neighbours};
 
 use crate::{Problem, State};
@@ -70,13 +71,13 @@ pub fn fill<const D: usize>(
 /// Ratio of lattice spacings that gives equal masses at two densities:
 /// dx_light / dx_dense = (rho_dense / rho_light)^(1/d).
 pub fn spacing_ratio(rho_dense: f64, rho_light: f64, d: usize) -> f64 {
-    (rho_dense / rho_light).powf(1.0 / d as f64)
+    math::powf(rho_dense / rho_light, 1.0 / d as f64)
 }
 
 /// Smoothing-length guess (support radius) for a lattice of spacing `dx` in `D` dimensions
 /// at the default neighbour number; the solver iterates from it.
 pub fn h_guess<const D: usize>(dx: f64) -> f64 {
-    (default_neighbours(D) / ball_factor(D)).powf(1.0 / D as f64) * dx
+    math::powf(default_neighbours(D) / ball_factor(D), 1.0 / D as f64) * dx
 }
 
 /// Append particles of mass `mass` at `points`, sampling the problem's initial state there

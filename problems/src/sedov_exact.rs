@@ -6,6 +6,7 @@
 //! The solution is parametrised by the similarity velocity V in (V0, V2]; everything is computed
 //! from dV = V - V0 in log space so that the centre (dV -> 0) loses no digits.
 
+use sph::math;
 use std::f64::consts::PI;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -82,17 +83,17 @@ pub(crate) fn tanh_sinh(f: impl Fn(f64, f64) -> f64, tol: f64) -> f64 {
     // s = 1 / (1 + exp(-2u)), u = pi/2 sinh t, ds/dt = pi/4 cosh t / cosh^2 u; |t| <= 6.5
     // reaches s ~ 1e-600 (terms there underflow to zero).
     let node = |t: f64| -> f64 {
-        let u = 0.5 * PI * t.sinh();
+        let u = 0.5 * PI * math::sinh(t);
         let ln_s = if u >= 0.0 {
-            -(-2.0 * u).exp().ln_1p()
+            -math::ln_1p(math::exp(-2.0 * u))
         } else {
-            2.0 * u - (2.0 * u).exp().ln_1p()
+            2.0 * u - math::ln_1p(math::exp(2.0 * u))
         };
-        let w = 0.25 * PI * t.cosh() / u.cosh().powi(2);
+        let w = 0.25 * PI * math::cosh(t) / math::cosh(u).powi(2);
         if w == 0.0 || !w.is_finite() {
             return 0.0;
         }
-        w * f(ln_s, ln_s.exp())
+        w * f(ln_s, math::exp(ln_s))
     };
     let t_max = 6.5;
     let mut step = 0.5;
@@ -168,7 +169,7 @@ impl SedovSolution {
             d,
             e,
             v0,
-            ln_dv2: (v2 - v0).ln(),
+            ln_dv2: math::ln(v2 - v0),
             alpha: 0.0,
         };
         s.alpha = s.energy_integral();
@@ -177,24 +178,25 @@ impl SedovSolution {
 
     /// Shape functions at dV = exp(ln_dv).
     fn shape(&self, ln_dv: f64) -> Shape {
-        let dv = ln_dv.exp();
+        let dv = math::exp(ln_dv);
         let v = self.v0 + dv;
-        let ln_x1 = (self.a * v).ln();
+        let ln_x1 = math::ln(self.a * v);
         // x2 = b (c V - 1) = b c dV since c V0 = 1
-        let ln_x2 = (self.b * self.c).ln() + ln_dv;
+        let ln_x2 = math::ln(self.b * self.c) + ln_dv;
         let x3 = self.d * (1.0 - self.e * v);
-        let ln_x3 = x3.ln();
-        let ln_x4 = (self.b * (1.0 - self.c * v / self.gamma)).ln();
+        let ln_x3 = math::ln(x3);
+        let ln_x4 = math::ln(self.b * (1.0 - self.c * v / self.gamma));
         let ln_lambda = -self.a0 * ln_x1 - self.a2 * ln_x2 - self.a1 * ln_x3;
         let slope = -self.a0 * dv / v - self.a2 + self.a1 * self.d * self.e * dv / x3;
         let jf = self.j as f64;
         Shape {
             ln_lambda,
             slope,
-            f: (ln_x1 + ln_lambda).exp(),
-            g: (self.a3 * ln_x2 + self.a4 * ln_x3 + self.a5 * ln_x4).exp(),
-            h: (self.a0 * jf * ln_x1 + (self.a4 - 2.0 * self.a1) * ln_x3 + (1.0 + self.a5) * ln_x4)
-                .exp(),
+            f: math::exp(ln_x1 + ln_lambda),
+            g: math::exp(self.a3 * ln_x2 + self.a4 * ln_x3 + self.a5 * ln_x4),
+            h: math::exp(
+                self.a0 * jf * ln_x1 + (self.a4 - 2.0 * self.a1) * ln_x3 + (1.0 + self.a5) * ln_x4,
+            ),
         }
     }
 
@@ -208,7 +210,7 @@ impl SedovSolution {
             |ln_s, _s| {
                 let sh = self.shape(self.ln_dv2 + p * ln_s);
                 // lambda^(j-1) dlambda = lambda^j slope p ds / s
-                (sh.g * sh.f * sh.f + sh.h) * (jf * sh.ln_lambda - ln_s).exp() * sh.slope * p
+                (sh.g * sh.f * sh.f + sh.h) * math::exp(jf * sh.ln_lambda - ln_s) * sh.slope * p
             },
             1e-15,
         );
@@ -263,12 +265,12 @@ impl SedovSolution {
 
     /// xi0 = alpha^(-1/(j+2)): R = xi0 (E0 / rho0)^(1/(j+2)) t^(2/(j+2)).
     pub fn xi0(&self) -> f64 {
-        self.alpha.powf(-1.0 / (self.j as f64 + 2.0))
+        math::powf(self.alpha, -1.0 / (self.j as f64 + 2.0))
     }
 
     pub fn shock_radius(&self, t: f64) -> f64 {
         let k = 1.0 / (self.j as f64 + 2.0);
-        self.xi0() * (self.e0 / self.rho0).powf(k) * t.powf(2.0 * k)
+        self.xi0() * math::powf(self.e0 / self.rho0, k) * math::powf(t, 2.0 * k)
     }
 
     /// Shock speed U_s = dR/dt = 2 R / ((j+2) t).
@@ -295,7 +297,7 @@ impl SedovSolution {
             let sh = self.shape(f64::NEG_INFINITY);
             return (0.0, 0.0, sh.h);
         }
-        let sh = self.solve(lambda.ln());
+        let sh = self.solve(math::ln(lambda));
         (sh.f, sh.g, sh.h)
     }
 
@@ -341,7 +343,7 @@ impl SedovSolution {
             * tanh_sinh(
                 |_ln_s, s| {
                     let (rho, vr, p) = self.profile(s * r, t);
-                    (s * r).powf(jf - 1.0) * q(rho, vr, p)
+                    math::powf(s * r, jf - 1.0) * q(rho, vr, p)
                 },
                 1e-13,
             )
@@ -355,7 +357,7 @@ mod tests {
     #[test]
     fn quadrature_of_end_point_singularities() {
         // int_0^1 s^-0.9 ds = 10 and int_0^1 ln s ds = -1
-        let a = tanh_sinh(|ln_s, _| (-0.9 * ln_s).exp(), 1e-15);
+        let a = tanh_sinh(|ln_s, _| math::exp(-0.9 * ln_s), 1e-15);
         assert!((a - 10.0).abs() < 1e-10, "{a}");
         let b = tanh_sinh(|ln_s, _| ln_s, 1e-15);
         assert!((b + 1.0).abs() < 1e-13, "{b}");
@@ -379,7 +381,11 @@ mod tests {
             for g in [1.2, 1.4, 5.0 / 3.0, 3.0] {
                 let s = SedovSolution::new(j, g, 1.0, 1.0).unwrap();
                 let sh = s.shape(s.ln_dv2);
-                for (name, x) in [("lambda", sh.ln_lambda.exp()), ("f", sh.f), ("g", sh.g)] {
+                for (name, x) in [
+                    ("lambda", math::exp(sh.ln_lambda)),
+                    ("f", sh.f),
+                    ("g", sh.g),
+                ] {
                     assert!((x - 1.0).abs() < 1e-14, "j {j} gamma {g}: {name} = {x}");
                 }
                 assert!((sh.h - 1.0).abs() < 1e-14);

@@ -5,6 +5,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use hydro::math;
 use std::collections::BTreeSet;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -49,7 +50,10 @@ pub fn fit(points: &[(f64, f64)]) -> Option<(f64, Option<f64>)> {
         return None;
     }
     let k = points.len() as f64;
-    let xs: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x.ln(), y.ln())).collect();
+    let xs: Vec<(f64, f64)> = points
+        .iter()
+        .map(|&(x, y)| (math::ln(x), math::ln(y)))
+        .collect();
     let (mx, my) = xs
         .iter()
         .fold((0.0, 0.0), |(a, b), &(x, y)| (a + x / k, b + y / k));
@@ -355,7 +359,7 @@ mod tests {
     fn fit_recovers_a_power_law_and_its_scatter() {
         let exact: Vec<(f64, f64)> = [32.0, 64.0, 128.0]
             .iter()
-            .map(|&n: &f64| (n, 3.0 * n.powf(-0.8)))
+            .map(|&n: &f64| (n, 3.0 * math::powf(n, -0.8)))
             .collect();
         let (m, se) = fit(&exact).unwrap();
         assert!((m + 0.8).abs() < 1e-12, "{m}");
@@ -373,9 +377,9 @@ mod tests {
         let (m, se) = fit(&p).unwrap();
         assert!((m + 1.0).abs() < 1e-12, "{m}");
         // residuals +-2/3 ln 1.1 ... : se = sqrt(SSR / 1 / Sxx), Sxx = 2 ln^2 2
-        let r = 1.1f64.ln();
+        let r = math::ln(1.1f64);
         let ssr = (r - r / 3.0).powi(2) * 2.0 + (-r - r / 3.0).powi(2);
-        let want = (ssr / (2.0 * 2f64.ln().powi(2))).sqrt();
+        let want = (ssr / (2.0 * math::ln(2f64).powi(2))).sqrt();
         assert!((se.unwrap() - want).abs() < 1e-12, "{se:?} {want}");
     }
 }

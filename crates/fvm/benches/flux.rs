@@ -2,6 +2,7 @@
 //! and 3D, on one and two threads. Throughput in cells per second = cell-updates per second
 //! (one RK2 step updates each cell once); divide by the thread count for per core.
 
+use hydro::math;
 use std::f64::consts::PI;
 use std::hint::black_box;
 use std::ops::ControlFlow;
@@ -18,7 +19,7 @@ fn kh2(n: usize, threads: usize) -> Mesh<2> {
     };
     Mesh::new(d, 5.0 / 3.0, n, &cfg, |x: &Vector<2>| {
         let dense = x[1] > 0.25 && x[1] < 0.75;
-        let vy = 0.025 * (4.0 * PI * x[0]).sin();
+        let vy = 0.025 * math::sin(4.0 * PI * x[0]);
         let (rho, vx) = if dense { (2.0, 0.5) } else { (1.0, -0.5) };
         (rho, Vector::<2>::new(vx, vy), 2.5, dense as u32)
     })
@@ -33,7 +34,7 @@ fn wave3(n: usize, threads: usize) -> Mesh<3> {
         ..Config::default()
     };
     Mesh::new(d, 5.0 / 3.0, n, &cfg, |x: &Vector<3>| {
-        let s = |k: usize| (2.0 * PI * x[k]).sin();
+        let s = |k: usize| math::sin(2.0 * PI * x[k]);
         let rho = 1.0 + 0.3 * s(0) * s(1);
         let v = Vector::<3>::new(0.5 * s(2), -0.3 * s(0), 0.2 * s(1));
         (rho, v, 1.0 + 0.2 * s(2), 0)

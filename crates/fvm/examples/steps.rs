@@ -5,6 +5,7 @@
 //! warm-up step), the cell-updates per second from it, and a hash of the bits of every conserved
 //! value (equal hashes: bitwise equal results).
 
+use hydro::math;
 use std::f64::consts::PI;
 use std::ops::ControlFlow;
 
@@ -16,7 +17,7 @@ fn kh2(n: usize, cfg: &Config) -> Mesh<2> {
     Mesh::new(d, 5.0 / 3.0, n, cfg, |x: &Vector<2>| {
         let dense = x[1] > 0.25 && x[1] < 0.75;
         let (rho, vx) = if dense { (2.0, 0.5) } else { (1.0, -0.5) };
-        let vy = 0.025 * (4.0 * PI * x[0]).sin();
+        let vy = 0.025 * math::sin(4.0 * PI * x[0]);
         (rho, Vector::<2>::new(vx, vy), 2.5, dense as u32)
     })
     .unwrap()
@@ -25,7 +26,7 @@ fn kh2(n: usize, cfg: &Config) -> Mesh<2> {
 fn wave3(n: usize, cfg: &Config) -> Mesh<3> {
     let d = Domain::periodic(Vector::<3>::zeros(), Vector::<3>::repeat(1.0));
     Mesh::new(d, 5.0 / 3.0, n, cfg, |x: &Vector<3>| {
-        let s = |k: usize| (2.0 * PI * x[k]).sin();
+        let s = |k: usize| math::sin(2.0 * PI * x[k]);
         let rho = 1.0 + 0.3 * s(0) * s(1);
         let v = Vector::<3>::new(0.5 * s(2), -0.3 * s(0), 0.2 * s(1));
         (rho, v, 1.0 + 0.2 * s(2), 0)

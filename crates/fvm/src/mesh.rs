@@ -13,6 +13,7 @@
 //! none of which depends on the order, so results are identical for any thread count and any
 //! split into tasks.
 
+use hydro::math;
 use std::sync::Arc;
 
 use rayon::prelude::*;
@@ -512,7 +513,7 @@ impl<const D: usize> Mesh<D> {
     /// (the mesh does not advect tags).
     pub fn snapshot(&self) -> Snapshot<D> {
         let vol: f64 = self.dx.iter().product();
-        let h = vol.powf(1.0 / D as f64);
+        let h = math::powf(vol, 1.0 / D as f64);
         let g1 = self.gamma - 1.0;
         let n = self.grid.len;
         let w = self.primitives();

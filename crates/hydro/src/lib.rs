@@ -9,6 +9,7 @@ pub mod diagnostics;
 pub mod domain;
 pub mod driver;
 pub mod failure;
+pub mod math;
 pub mod riemann;
 pub mod snapshot;
 

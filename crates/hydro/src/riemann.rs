@@ -8,6 +8,8 @@
 //! The two use independent iterations (Newton in p with a y = p^z fallback vs. safeguarded
 //! Newton in y = p^z), so the tests can cross-check them.
 
+use crate::math;
+
 /// Default relative tolerance of the [`star_pu`] iteration.
 pub const STAR_TOL: f64 = 1e-10;
 /// Maximum number of Newton iterations in [`star_pu_tol`].
@@ -145,8 +147,8 @@ impl Side {
             let dp = p - self.p;
             (dp * sq, p * sq * (1.0 - 0.5 * dp * inv))
         } else {
-            // exp(z ln x) is ~1.5x cheaper than powf and within a few ulp (|z ln x| = O(1)).
-            let q = (z * (p / self.p).ln()).exp();
+            // near p_K (a smooth flow's pairs) a short series, several times cheaper than powf
+            let q = math::ratio_pow(p, self.p, z);
             (self.k * (q - 1.0), self.d * q)
         }
     }
@@ -214,7 +216,15 @@ pub fn star_pu_tol(l: Primitive, c_l: f64, r: Primitive, c_r: f64, gamma: f64, t
     let mut p = if p_max < 2.0 * p_min && ppv >= p_min && ppv <= p_max {
         ppv
     } else if ppv < p_min {
-        (w / (c_l * l.p.powf(-z) + c_r * r.p.powf(-z))).powf(inv_z)
+        // Toro 4.46 with p_lo^-z factored out, so that both powers are of ratios near 1 in a
+        // smooth flow (math::ratio_pow's series); ordered by pressure, not by side, for the
+        // mirror symmetry (at p_l = p_r the inner power is exactly 1 and the sum commutes)
+        let ((p_lo, c_lo), (p_hi, c_hi)) = if l.p <= r.p {
+            ((l.p, c_l), (r.p, c_r))
+        } else {
+            ((r.p, c_r), (l.p, c_l))
+        };
+        p_lo * math::ratio_pow(w, c_lo + c_hi * math::ratio_pow(p_lo, p_hi, z), inv_z)
     } else {
         let gl = (sl.a / (ppv + sl.b)).sqrt();
         let gr = (sr.a / (ppv + sr.b)).sqrt();
@@ -233,7 +243,7 @@ pub fn star_pu_tol(l: Primitive, c_l: f64, r: Primitive, c_r: f64, gamma: f64, t
         let p_new = if (-0.5..=1.0).contains(&step) {
             p + p * step
         } else {
-            p * (1.0 + z * step).max(0.0).powf(inv_z)
+            p * math::powf((1.0 + z * step).max(0.0), inv_z)
         }
         .max(p_floor);
         let converged = 2.0 * (p_new - p).abs() < tol * (p_new + p);
@@ -350,12 +360,12 @@ fn reference_star(
     let n = 1.0 / z;
     let mu2 = gm1 / (g + 1.0);
     let du = r.u - l.u;
-    let yl = l.p.powf(z);
-    let yr = r.p.powf(z);
+    let yl = math::powf(l.p, z);
+    let yr = math::powf(r.p, z);
     let side = |y: f64, s: Primitive, c: f64, ys: f64| -> (f64, f64) {
         // (f_K, df_K/dy)
         if y > ys {
-            let p = y.powf(n);
+            let p = math::powf(y, n);
             let a = 2.0 / ((g + 1.0) * s.rho);
             let b = mu2 * s.p;
             let sq = (a / (p + b)).sqrt();
@@ -405,11 +415,11 @@ fn reference_star(
     let Some((y, it)) = done else {
         return Err(RiemannError::NotConverged {
             iterations: REF_MAX_ITER,
-            p: y.powf(n),
+            p: math::powf(y, n),
             change,
         });
     };
-    let p = y.powf(n);
+    let p = math::powf(y, n);
     let (fl, _) = side(y, l, c_l, yl);
     let (fr, _) = side(y, r, c_r, yr);
     let u = 0.5 * (l.u + r.u) + 0.5 * (fr - fl);
@@ -419,7 +429,7 @@ fn reference_star(
             s.rho * (x + mu2) / (mu2 * x + 1.0)
         } else {
             // (p/p_K)^(1/g) = (y/y_K)^(2/(g-1))
-            s.rho * (y / ys).powf(2.0 / gm1)
+            s.rho * math::powf(y / ys, 2.0 / gm1)
         }
     };
     Ok((p, u, rho_star(l, yl), rho_star(r, yr), it))
@@ -585,7 +595,7 @@ fn left_wave(k: Primitive, c: f64, p_star: f64, u_star: f64, g: f64) -> Wave {
             k.u - c * ((g + 1.0) / (2.0 * g) * (p_star / k.p) + (g - 1.0) / (2.0 * g)).sqrt();
         Wave::Shock { speed }
     } else {
-        let c_star = c * (p_star / k.p).powf((g - 1.0) / (2.0 * g));
+        let c_star = c * math::powf(p_star / k.p, (g - 1.0) / (2.0 * g));
         Wave::Rarefaction {
             head: k.u - c,
             tail: u_star - c_star,
@@ -661,7 +671,7 @@ fn fan_from_front(k: Primitive, c_k: f64, s: f64, g: f64) -> Primitive {
 /// State with sound speed `c` and velocity `u` on the isentrope through `a`.
 fn isentrope(a: Primitive, c_a: f64, c: f64, u: f64, g: f64) -> Primitive {
     let x = c / c_a;
-    let wr = x.powf(2.0 / (g - 1.0));
+    let wr = math::powf(x, 2.0 / (g - 1.0));
     Primitive::new(a.rho * wr, u, a.p * wr * x * x)
 }
 
@@ -922,7 +932,7 @@ mod tests {
 
         // analytic: symmetric rarefactions, p* = p (1 - du/du_crit)^(2g/(g-1))
         let c = (G * 0.4f64).sqrt();
-        let p_exact = 0.4 * (1.0 - 4.0 / (4.0 * c / (G - 1.0))).powf(2.0 * G / (G - 1.0));
+        let p_exact = 0.4 * math::powf(1.0 - 4.0 / (4.0 * c / (G - 1.0)), 2.0 * G / (G - 1.0));
         assert_rel("analytic p*", s.p, p_exact, 1e-14);
 
         // centre: internal energy equals the star value
@@ -968,11 +978,16 @@ mod tests {
             let got = e.sample(sv);
             let cc = 2.0 / (G + 1.0) * (c + 0.5 * (G - 1.0) * (-2.0 - sv));
             let uu = 2.0 / (G + 1.0) * (c + 0.5 * (G - 1.0) * -2.0 + sv);
-            assert_rel("fan rho", got.rho, (cc / c).powf(2.0 / (G - 1.0)), 1e-13);
+            assert_rel(
+                "fan rho",
+                got.rho,
+                math::powf(cc / c, 2.0 / (G - 1.0)),
+                1e-13,
+            );
             assert_rel(
                 "fan p",
                 got.p,
-                0.4 * (cc / c).powf(2.0 * G / (G - 1.0)),
+                0.4 * math::powf(cc / c, 2.0 * G / (G - 1.0)),
                 1e-13,
             );
             assert_rel("fan u", got.u, uu, 1e-13);
@@ -991,11 +1006,11 @@ mod tests {
             let uu = 0.5 * frac * crit;
             let e = solve((1.0, -uu, 0.4), (1.0, uu, 0.4), G);
             let q = 1.0 - 2.0 * uu / crit;
-            let p_exact = 0.4 * q.powf(2.0 * G / (G - 1.0));
+            let p_exact = 0.4 * math::powf(q, 2.0 * G / (G - 1.0));
             // cancellation in 1 - du/du_crit is inherent: allow eps/(1-frac) * exponent
             let tol = 1e-14 / (1.0 - frac);
             assert_rel("p*", e.star.p, p_exact, tol);
-            assert_rel("rho*", e.star.rho_l, q.powf(2.0 / (G - 1.0)), tol);
+            assert_rel("rho*", e.star.rho_l, math::powf(q, 2.0 / (G - 1.0)), tol);
             let f = fast(&e);
             assert!(f.converged && !f.vacuum);
             assert_rel("star_pu p*", f.p, p_exact, tol);
@@ -1053,7 +1068,7 @@ mod tests {
         assert_rel(
             "rho near front",
             near.rho,
-            (cc / c).powf(2.0 / (G - 1.0)),
+            math::powf(cc / c, 2.0 / (G - 1.0)),
             1e-9,
         );
     }
@@ -1087,7 +1102,7 @@ mod tests {
                 "u - c != s at {sv}"
             );
             // isentropic: p/rho^g unchanged
-            assert_rel("entropy", q.p / q.rho.powf(G), 1.0, 1e-12);
+            assert_rel("entropy", q.p / math::powf(q.rho, G), 1.0, 1e-12);
         }
         assert_rel(
             "c at s = u_L",
@@ -1250,7 +1265,7 @@ mod tests {
             (self.0 >> 11) as f64 / (1u64 << 53) as f64
         }
         fn log_uniform(&mut self, range: f64) -> f64 {
-            range.powf(2.0 * self.uniform() - 1.0)
+            math::powf(range, 2.0 * self.uniform() - 1.0)
         }
         /// rho, p log-uniform in [1/range, range], u uniform in [-umax, umax]
         fn state(&mut self, range: f64, umax: f64) -> Primitive {
@@ -1358,7 +1373,7 @@ mod tests {
                     let b = (g - 1.0) / (g + 1.0) * k.p;
                     (s.p - k.p) * (a / (s.p + b)).sqrt()
                 } else {
-                    2.0 * c / (g - 1.0) * ((s.p / k.p).powf((g - 1.0) / (2.0 * g)) - 1.0)
+                    2.0 * c / (g - 1.0) * (math::powf(s.p / k.p, (g - 1.0) / (2.0 * g)) - 1.0)
                 }
             };
             let (fl, fr) = (fk(l, cl), fk(r, cr));

@@ -1,5 +1,6 @@
 //! The simulation driver: neighbour search, density, forces, KDK leap-frog, health checks.
 
+use hydro::math;
 use rayon::prelude::*;
 use std::ops::ControlFlow;
 
@@ -203,7 +204,10 @@ impl<const D: usize> Simulation<D> {
             .map_err(|e| ConfigError::ThreadPool(e.to_string()))?;
         let threads = pool.current_num_threads();
         // first guess of h from the mean number density where none is given
-        let mean_h = (n_ngb * domain.volume() / (ball_factor(D) * n as f64)).powf(1.0 / D as f64);
+        let mean_h = math::powf(
+            n_ngb * domain.volume() / (ball_factor(D) * n as f64),
+            1.0 / D as f64,
+        );
         let h: Vec<f64> = state
             .h
             .iter()

@@ -288,6 +288,7 @@ pub const fn ball_factor(d: usize) -> f64 {
 mod tests {
     use super::*;
     use crate::config::KernelKind;
+    use hydro::math;
 
     /// Gauss-Legendre nodes and weights on [-1, 1] (Newton on the Legendre recurrence).
     fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
@@ -302,7 +303,7 @@ mod tests {
         };
         (0..n)
             .map(|i| {
-                let mut x = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+                let mut x = math::cos(PI * (i as f64 + 0.75) / (n as f64 + 0.5));
                 for _ in 0..100 {
                     let (p, dp) = legendre(x);
                     x -= p / dp;

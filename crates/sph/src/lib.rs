@@ -20,7 +20,9 @@ pub mod scheme;
 pub mod smoothing;
 
 // Solver-neutral types live in `hydro` (shared with the mesh solver) and keep their `sph` paths.
-pub use hydro::{Element, Failure, FailureReason, Status, Stepper, diagnostics, domain, riemann};
+pub use hydro::{
+    Element, Failure, FailureReason, Status, Stepper, diagnostics, domain, math, riemann,
+};
 
 pub use config::{
     Combination, ConfigError, GradientKind, KernelKind, LimiterKind, SchemeKind, SolverConfig,

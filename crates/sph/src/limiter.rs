@@ -180,6 +180,7 @@ fn between(x: f64, a: f64, b: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hydro::math;
 
     /// Tiny deterministic generator (64-bit LCG, Knuth's MMIX constants); no rand crate.
     struct Lcg(u64);
@@ -205,7 +206,7 @@ mod tests {
             if self.next_u64().is_multiple_of(50) {
                 return 0.0;
             }
-            let m = 10f64.powf(self.uniform(-e, e));
+            let m = math::powf(10f64, self.uniform(-e, e));
             if self.next_u64() & 1 == 0 { m } else { -m }
         }
     }
@@ -369,7 +370,7 @@ mod tests {
 
     fn ratio_grid() -> Vec<f64> {
         let mut r: Vec<f64> = (-400..=400).map(|k| k as f64 / 40.0).collect(); // [-10, 10]
-        r.extend((-60..=60).map(|k| 10f64.powf(k as f64 / 10.0))); // 1e-6 .. 1e6
+        r.extend((-60..=60).map(|k| math::powf(10f64, k as f64 / 10.0))); // 1e-6 .. 1e6
         r.extend([0.5, 1.0, 2.0, 1.0 + 2f64.sqrt(), 2f64.sqrt() - 1.0]);
         r
     }

@@ -33,6 +33,7 @@
 //! ~1e6 cell edges away from the grid origin.
 
 use crate::domain::{Domain, Vector};
+use hydro::math;
 use rayon::prelude::*;
 
 /// Particles per parallel work unit in [`build_lists`]. Fixed, so the work split (and the result)
@@ -267,7 +268,7 @@ impl<const D: usize> CellGrid<D> {
                     deff += 1;
                 }
             }
-            let h_vol = (vol / cap).powf(1.0 / f64::from(deff.max(1)));
+            let h_vol = math::powf(vol / cap, 1.0 / f64::from(deff.max(1)));
             h = h_vol.max(h * 1.25);
             dims = dims_for(h);
         }
@@ -1720,7 +1721,7 @@ mod tests {
             .map(|i| match i % 97 {
                 3 => r0,
                 4 => r0 * ratio.next_down(),
-                _ => r0 * ratio.powf(g.next()),
+                _ => r0 * math::powf(ratio, g.next()),
             })
             .collect()
     }

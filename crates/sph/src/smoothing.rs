@@ -3,6 +3,7 @@
 use crate::domain::{Domain, Vector};
 use crate::kernel::{Kernel, ball_factor};
 use crate::neighbours::{CellGrid, NeighbourList, build_mapped};
+use hydro::math;
 use rayon::prelude::*;
 
 /// Floor of the grad-h Omega = 1/f (see [`Density::gradh`]).
@@ -402,7 +403,11 @@ pub fn solve_h<K: Kernel, const D: usize>(
     // a root found inside is the root, since g is monotone.
     let beyond = |g_hi: f64| {
         // rho h^d grows at most like h^d beyond the search radius: a safe first step out.
-        let grow = ((target / (g_hi + target).max(1e-300 * target)).powf(1.0 / D as f64)).max(1.26);
+        let grow = (math::powf(
+            target / (g_hi + target).max(1e-300 * target),
+            1.0 / D as f64,
+        ))
+        .max(1.26);
         Density {
             h: search,
             rho: 0.0,

@@ -1,6 +1,7 @@
 //! Blob test set-up: counts, equal masses, pressure equilibrium, the time scales, and the cloud
 //! mass fraction and its series metrics.
 
+use sph::math;
 use std::collections::BTreeMap;
 
 use problems::blob::{Blob, TAG_CLOUD, TAG_WIND};
@@ -70,7 +71,11 @@ fn pressure_equilibrium_across_the_cloud_surface() {
     let c = b.centre();
     for k in 0..64 {
         let (th, ph) = (k as f64 * 0.37, k as f64 * 1.13);
-        let e = Vector::<3>::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
+        let e = Vector::<3>::new(
+            math::sin(th) * math::cos(ph),
+            math::sin(th) * math::sin(ph),
+            math::cos(th),
+        );
         let (inner, outer) = (
             b.initial(&(c + e * 0.999_999)),
             b.initial(&(c + e * 1.000_001)),

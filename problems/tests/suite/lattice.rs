@@ -6,6 +6,7 @@ use problems::lattice::{cubic, hexagonal, hexagonal_rows};
 use problems::sedov::Sedov;
 use problems::square::Square;
 use problems::{Problem, kelvin_helmholtz::KelvinHelmholtz};
+use sph::math;
 use sph::{Domain, Particles, Simulation, SolverConfig, Vector};
 
 /// Summation densities of uniform-density particles at `points` in the unit periodic box.
@@ -74,7 +75,7 @@ fn check_two_density<P: Problem<2>>(p: &P, n: usize) -> usize {
         let uniform = (0..32).all(|k| {
             let a = k as f64 * std::f64::consts::PI / 16.0;
             [0.5, 1.0].iter().all(|f| {
-                let mut y = s.x[i] + Vector::<2>::new(a.cos(), a.sin()) * (f * s.h[i]);
+                let mut y = s.x[i] + Vector::<2>::new(math::cos(a), math::sin(a)) * (f * s.h[i]);
                 scene.domain.wrap(&mut y);
                 p.initial(&y).rho == want
             })

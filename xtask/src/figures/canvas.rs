@@ -6,6 +6,7 @@
 //! plotters has drawn, and embedded in the SVG as PNG images.
 
 use anyhow::{Result, anyhow};
+use hydro::math;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -202,9 +203,9 @@ impl Axis {
         }
         let (a, b) = r?;
         Some(if log {
-            let (la, lb) = (a.log10(), b.log10());
+            let (la, lb) = (math::log10(a), math::log10(b));
             let m = ((lb - la) * margin).max(0.1);
-            Self::log(10f64.powf(la - m), 10f64.powf(lb + m))
+            Self::log(math::powf(10f64, la - m), math::powf(10f64, lb + m))
         } else {
             let m = ((b - a) * margin).max(1e-12 * a.abs().max(1.0));
             Self::lin(a - m, b + m)
@@ -217,7 +218,10 @@ impl Axis {
             return None;
         }
         if self.log {
-            (v > 0.0).then(|| (v.log10() - self.lo.log10()) / (self.hi.log10() - self.lo.log10()))
+            (v > 0.0).then(|| {
+                (math::log10(v) - math::log10(self.lo))
+                    / (math::log10(self.hi) - math::log10(self.lo))
+            })
         } else {
             Some((v - self.lo) / (self.hi - self.lo))
         }
@@ -291,7 +295,7 @@ pub fn log_ticks(axis: &Axis) -> Vec<f64> {
     if !(lo > 0.0 && hi.is_finite()) {
         return Vec::new();
     }
-    let decades = (hi / lo).log10();
+    let decades = math::log10(hi / lo);
     let sets: [&[f64]; 3] = [
         &[1.0],
         &[1.0, 2.0, 5.0],
@@ -301,8 +305,8 @@ pub fn log_ticks(axis: &Axis) -> Vec<f64> {
     let mut out = Vec::new();
     for m in &sets[start..] {
         out.clear();
-        let e0 = lo.log10().floor() as i32;
-        let e1 = hi.log10().ceil() as i32;
+        let e0 = math::log10(lo).floor() as i32;
+        let e1 = math::log10(hi).ceil() as i32;
         for e in e0..=e1 {
             for &k in m.iter() {
                 let v = k * 10f64.powi(e);
@@ -705,7 +709,7 @@ pub fn nice_ticks(lo: f64, hi: f64, count: usize) -> Vec<f64> {
         return vec![lo];
     }
     let raw = (hi - lo) / count.max(1) as f64;
-    let p = 10f64.powf(raw.log10().floor());
+    let p = math::powf(10f64, math::log10(raw).floor());
     let step = [1.0, 2.0, 5.0, 10.0]
         .iter()
         .map(|m| m * p)

@@ -246,6 +246,7 @@ pub fn pareto_front(points: &[(f64, f64)]) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hydro::math;
 
     /// A square lattice of spacing 1/n on the unit square, unit density, with the h that
     /// gives `neighbours` neighbours in 2D (pi h^2 n^2 = N).
@@ -300,7 +301,7 @@ mod tests {
     fn a_slice_of_a_uniform_cube_is_uniform() {
         let n = 16;
         let dx = 1.0 / n as f64;
-        let h = (128.0 / (4.0 / 3.0 * std::f64::consts::PI)).cbrt() * dx;
+        let h = math::cbrt(128.0 / (4.0 / 3.0 * std::f64::consts::PI)) * dx;
         let x: Vec<[f64; 3]> = (0..n * n * n)
             .map(|k| {
                 let c = |i: usize| (i as f64 + 0.5) * dx;

@@ -3,6 +3,7 @@
 //! axis). Mesh runs are painted cell by cell.
 
 use anyhow::{Context, Result};
+use hydro::math;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -345,7 +346,7 @@ pub fn blob_slices(ctx: &Ctx) -> Result<Made> {
                 let period = [Some(size[0]), Some(size[1]), Some(size[2])];
                 field::slice_3d(&mut g, kernel(run), &x, &s.h, &s.m, plane, period);
             }
-            g.map(|v| if v > 0.0 { v.log10() } else { f64::NAN });
+            g.map(|v| if v > 0.0 { math::log10(v) } else { f64::NAN });
             let _ = t;
             panels.push(MapPanel {
                 title,

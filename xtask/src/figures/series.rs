@@ -2,6 +2,7 @@
 //! committed mesh references (`reference/mesh/`).
 
 use anyhow::Result;
+use hydro::math;
 use plotters::style::RGBColor;
 use std::path::PathBuf;
 
@@ -166,7 +167,7 @@ pub fn kh_mode(ctx: &Ctx) -> Result<Made> {
         let pts: Vec<(f64, f64)> = (0..=200)
             .map(|k| {
                 let t = t_max * k as f64 / 200.0;
-                (t, a0 * (omega * (t - t0)).exp())
+                (t, a0 * math::exp(omega * (t - t0)))
             })
             .filter(|p| p.1 <= 10.0 * y.hi)
             .collect();

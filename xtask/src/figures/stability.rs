@@ -3,6 +3,7 @@
 //! of them, failed (with the failure time), or not run.
 
 use anyhow::{Context, Result};
+use hydro::math;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -191,7 +192,7 @@ fn sig2(t: f64) -> String {
     if t == 0.0 {
         return "0".into();
     }
-    let digits = (1 - t.abs().log10().floor() as i32).max(0) as usize;
+    let digits = (1 - math::log10(t.abs()).floor() as i32).max(0) as usize;
     format!("{t:.digits$}")
 }
 

@@ -1,6 +1,7 @@
 //! Helpers shared by the mesh solver's tests.
 #![allow(dead_code)]
 
+use hydro::math;
 use std::ops::ControlFlow;
 
 use fvm::{Config, Mesh, Stepper, Vector};
@@ -30,7 +31,11 @@ pub fn advance<const D: usize>(m: &mut Mesh<D>, t: f64) {
 /// Least-squares slope of ln(err) against ln(n).
 pub fn slope(n: &[f64], err: &[f64]) -> f64 {
     let k = n.len() as f64;
-    let (lx, ly): (Vec<f64>, Vec<f64>) = n.iter().zip(err).map(|(a, b)| (a.ln(), b.ln())).unzip();
+    let (lx, ly): (Vec<f64>, Vec<f64>) = n
+        .iter()
+        .zip(err)
+        .map(|(&a, &b)| (math::ln(a), math::ln(b)))
+        .unzip();
     let mx = lx.iter().sum::<f64>() / k;
     let my = ly.iter().sum::<f64>() / k;
     let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();

@@ -2,6 +2,7 @@
 //! and an advected density sine (second order where the flow is smooth).
 
 use crate::common;
+use hydro::math;
 
 use std::f64::consts::PI;
 
@@ -40,7 +41,7 @@ fn sod_converges_at_first_order() {
 /// rho = 1 + 0.2 sin(2 pi x) carried at v = 1 through one period of a periodic box at p = 1.
 fn sine_error(n: usize) -> f64 {
     let d = Domain::periodic(Vector::<1>::new(0.0), Vector::<1>::new(1.0));
-    let rho = |x: f64| 1.0 + 0.2 * (2.0 * PI * x).sin();
+    let rho = |x: f64| 1.0 + 0.2 * math::sin(2.0 * PI * x);
     let mut m = Mesh::new(d, 1.4, n, &Config::default(), |x: &Vector<1>| {
         (rho(x[0]), Vector::<1>::new(1.0), 1.0, 0)
     })
@@ -68,7 +69,7 @@ fn advected_sine_converges_at_second_order() {
 fn diagonal_sine_converges_at_second_order_2d() {
     let err = |n: usize| {
         let d = Domain::periodic(Vector::<2>::zeros(), Vector::<2>::repeat(1.0));
-        let rho = |x: &Vector<2>| 1.0 + 0.2 * (2.0 * PI * (x[0] + x[1])).sin();
+        let rho = |x: &Vector<2>| 1.0 + 0.2 * math::sin(2.0 * PI * (x[0] + x[1]));
         let mut m = Mesh::new(d, 1.4, n, &Config::default(), |x: &Vector<2>| {
             (rho(x), Vector::<2>::new(1.0, 1.0), 1.0, 0)
         })

@@ -1,6 +1,7 @@
 //! Uniform flow, conservation, thread-count independence, failure reports.
 
 use crate::common;
+use hydro::math;
 
 use std::f64::consts::PI;
 use std::ops::ControlFlow;
@@ -88,7 +89,7 @@ fn periodic_runs_conserve_mass_momentum_energy() {
     let d = Domain::periodic(Vector::<3>::zeros(), Vector::<3>::repeat(1.0));
     let mut m = Mesh::new(d, 5.0 / 3.0, 16, &Config::default(), |x: &Vector<3>| {
         let r2 = (x - Vector::<3>::repeat(0.5)).norm_squared();
-        let bump = (-r2 / 0.02).exp();
+        let bump = math::exp(-r2 / 0.02);
         (
             1.0 + 2.0 * bump,
             Vector::<3>::new(0.5, -0.2, 0.1),
@@ -148,7 +149,7 @@ fn one_and_two_threads_give_identical_cells() {
             ..Config::default()
         };
         let mut m = Mesh::new(d, 1.4, 32, &cfg, |x: &Vector<3>| {
-            let s = (2.0 * PI * x[0]).sin() * (2.0 * PI * x[2]).cos();
+            let s = math::sin(2.0 * PI * x[0]) * math::cos(2.0 * PI * x[2]);
             (
                 1.0 + 0.5 * s,
                 Vector::<3>::new(0.1, s, -0.2),

@@ -5,6 +5,7 @@
 
 use fvm::hllc::{face_flux_sloped, half_slope, hllc};
 use fvm::{Config, Cons, Domain, Gas, Mesh, Prim, Stepper, Vector};
+use hydro::math;
 
 /// Flat index of the cell at coordinates `i`.
 fn index<const D: usize>(n: &[usize; D], i: &[usize; D]) -> usize {
@@ -122,7 +123,7 @@ fn agrees<const D: usize>(mut m: Mesh<D>, steps: usize) {
 /// A smooth state with waves along every axis, sheared, plus a jump (a shock tube along
 /// axis 0 and a contact along the others).
 fn state<const D: usize>(x: &Vector<D>) -> (f64, Vector<D>, f64, u32) {
-    let s = |k: usize| (2.0 * std::f64::consts::PI * (x[k] + 0.1 * k as f64)).sin();
+    let s = |k: usize| math::sin(2.0 * std::f64::consts::PI * (x[k] + 0.1 * k as f64));
     let jump = x[0] > 0.45;
     let rho = if jump { 0.3 } else { 1.0 } + 0.2 * (0..D).map(s).sum::<f64>().abs();
     let v = Vector::<D>::from_fn(|k, _| 0.4 * s((k + 1) % D) - if k == 0 { 0.2 } else { 0.0 });
