@@ -9,6 +9,7 @@ mod interrupt;
 mod matrix;
 mod measure;
 mod paraview;
+mod pin;
 mod record;
 mod run;
 mod snapshot_file;
@@ -45,8 +46,8 @@ enum Cmd {
     #[command(after_help = problem_help())]
     Run(Box<RunArgs>),
     /// Run the quick preset and the verification set; check the bounds and claims of
-    /// reference/verify.json and every run's rounded norms against reference/snapshots/;
-    /// exit 1 on any regression.
+    /// reference/verify.json and every run's norms against those pinned in reference/snapshots/
+    /// (each within its tolerance); exit 1 on any regression.
     Verify {
         /// The small CI set.
         #[arg(long)]
@@ -64,6 +65,11 @@ enum Cmd {
         /// Only validate the bounds file (problems, combinations, metrics, bounds); run nothing.
         #[arg(long)]
         check: bool,
+        /// Write this run's norms into reference/snapshots/verify-<set>.json (an intended
+        /// change of the numerics), listing each value that moved; the bounds and claims are
+        /// still checked.
+        #[arg(long, conflicts_with = "check")]
+        accept: bool,
     },
     /// Run the cases of a preset: per problem, combinations x resolutions and the mesh (resumable: finished runs are skipped; shardable)
     Matrix(matrix::MatrixArgs),
@@ -352,9 +358,11 @@ fn main() -> ExitCode {
             jobs,
             bounds,
             check,
+            accept,
         } => verify::verify(
             quick,
             check,
+            accept,
             out.as_deref(),
             &bounds.unwrap_or_else(|| record::workspace_root().join("reference/verify.json")),
             jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),

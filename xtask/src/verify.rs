@@ -1,16 +1,17 @@
 //! `cargo xtask verify`: run the verification set and check every bound in reference/verify.json,
-//! then its runs' error norms, rounded, against the committed insta snapshot of the set
-//! (`reference/snapshots/verify-quick.snap` or `verify-full.snap`).
+//! then its runs' error norms against the values pinned for the set
+//! (`reference/snapshots/verify-quick.json` or `verify-full.json`), each within its tolerance
+//! (`crate::pin`).
 
 use anyhow::{Context, Result};
 use serde::Deserialize;
 use std::collections::{BTreeMap, BTreeSet};
-use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
 use std::process::ExitCode;
 
 use crate::cases::{self, Preset};
 use crate::matrix::{self, Execution, Outcome};
+use crate::pin::{self, Policy, RunPin};
 use crate::record::{RunRecord, workspace_root};
 use crate::run::NOT_APPLICABLE;
 use crate::solver::Method;
@@ -23,6 +24,10 @@ struct BoundsFile {
     cases: Vec<Case>,
     #[serde(default)]
     claims: Vec<Claim>,
+    /// How far the pinned norms may move (required in the shipped file, whose runs are
+    /// pinned; a file of your own pins nothing).
+    #[serde(default)]
+    snapshot: Option<Policy>,
 }
 
 #[derive(Deserialize)]
@@ -194,6 +199,19 @@ fn validate(file: &BoundsFile) -> Result<()> {
         known(&cl.problem, &cl.metric, &what)?;
         anyhow::ensure!(!cl.rationale.trim().is_empty(), "{what}: empty rationale");
     }
+    if let Some(p) = &file.snapshot {
+        p.validate()?;
+        // a rule for every problem names no problem to check its metric against
+        for r in p.rules.iter().filter(|r| r.metric != "failed") {
+            if let Some(problem) = &r.problem {
+                known(
+                    problem,
+                    &r.metric,
+                    &format!("snapshot rule {problem} {}", r.metric),
+                )?;
+            }
+        }
+    }
     Ok(())
 }
 
@@ -261,71 +279,79 @@ impl Claim {
     }
 }
 
-/// Significant digits of the snapshot-tested norms: a real change in the numerics shows, the
-/// last bits of a sum do not.
-const NORM_DIGITS: usize = 3;
-
-/// `x` rounded to [`NORM_DIGITS`] significant digits.
-fn sig(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x}");
-    }
-    format!("{:.*e}", NORM_DIGITS - 1, x)
-}
-
-/// A run's snapshot-tested norms: the metrics its cases bound, its problem's headline
-/// metrics, every L1 norm and every width (of a contact or shock), rounded; a failed run as
-/// its step, time and class.
-fn norms(rec: &RunRecord, bounded: &BTreeSet<&str>) -> BTreeMap<String, String> {
+/// A run's pinned values: the metrics its cases bound, its problem's headline metrics, every
+/// L1 norm and every width (of a contact or shock), less those the policy leaves out; a failed
+/// run as its step, time and class.
+fn norms(rec: &RunRecord, bounded: &BTreeSet<&str>, policy: &Policy) -> RunPin {
     let headline = problems::lookup(&rec.spec.problem).map_or(&[][..], |p| p.headline());
-    if let Some(f) = &rec.failure {
-        let at = format!("step {} t {} {}", f.step, sig(f.t), f.class);
-        return BTreeMap::from([("failed".to_string(), at)]);
-    }
-    rec.metrics
-        .iter()
-        .filter(|(k, _)| {
-            k.starts_with("l1_")
-                || k.ends_with("_width")
-                || bounded.contains(k.as_str())
-                || headline.contains(&k.as_str())
-        })
-        .map(|(k, &v)| (k.clone(), sig(v)))
-        .collect()
+    let keep = |k: &str| {
+        k.starts_with("l1_")
+            || k.ends_with("_width")
+            || bounded.contains(k)
+            || headline.contains(&k)
+    };
+    pin::of_record(rec, keep, policy)
 }
 
-/// The norms of every run against `reference/snapshots/verify-<set>.snap`; the reason when they
-/// differ (insta prints the diff and, off CI, writes the `.snap.new` beside it).
+/// The norms of every run against `reference/snapshots/verify-<set>.json`: None when each is
+/// within its tolerance (or `accept` wrote the new values), else the reason, after a line per
+/// moved value. A mismatch also leaves the new values in `verify-<set>.json.new` beside it.
 fn check_norms(
     dir: &Path,
     set: &str,
-    all: &BTreeMap<String, BTreeMap<String, String>>,
+    all: &BTreeMap<String, RunPin>,
+    problem_of: &BTreeMap<String, String>,
+    policy: &Policy,
+    accept: bool,
 ) -> Option<String> {
-    let mut settings = insta::Settings::clone_current();
-    settings.set_snapshot_path(dir);
-    settings.set_prepend_module_to_snapshot(false);
-    settings.set_omit_expression(true);
-    settings.set_description(format!(
-        "cargo xtask verify{}: each run's bounded and headline metrics, L1 norms and widths to \
-         {NORM_DIGITS} significant digits",
-        if set == "quick" { " --quick" } else { "" }
-    ));
-    let name = format!("verify-{set}");
-    // insta reports a mismatch by panicking after its diff; the hook would add a backtrace note
-    let hook = std::panic::take_hook();
-    std::panic::set_hook(Box::new(|_| {}));
-    let result = catch_unwind(AssertUnwindSafe(|| {
-        settings.bind(|| insta::assert_json_snapshot!(name.as_str(), all));
-    }));
-    std::panic::set_hook(hook);
-    result.err().map(|_| {
-        format!(
-            "error norms differ from {} (diff above); if the change is intended, accept it \
-             with `INSTA_UPDATE=always cargo xtask verify{}` (or `cargo insta review`)",
-            dir.join(format!("{name}.snap")).display(),
-            if set == "quick" { " --quick" } else { "" }
-        )
-    })
+    let path = dir.join(format!("verify-{set}.json"));
+    let flag = if set == "quick" { " --quick" } else { "" };
+    let about = format!(
+        "cargo xtask verify{flag}: each run's bounded and headline metrics, L1 norms and widths \
+         (or its recorded failure) at full precision, compared with the tolerances of the \
+         'snapshot' section of reference/verify.json; an intended change is accepted with \
+         `cargo xtask verify{flag} --accept`"
+    );
+    let pinned = match pin::load(&path) {
+        Ok(p) => p,
+        Err(e) if accept => {
+            println!("norms: {e:#}; writing it anew");
+            BTreeMap::new()
+        }
+        Err(e) => return Some(format!("{e:#}")),
+    };
+    let problem = |run: &str| problem_of.get(run).cloned().unwrap_or_default();
+    let moved = pin::compare(&pinned, all, problem, policy);
+    for m in &moved {
+        println!("  moved: {} {}", m.run, m.what);
+    }
+    if accept {
+        return match pin::save(&path, &about, all) {
+            Ok(()) => {
+                println!(
+                    "norms: accepted {} moved value(s) into {}",
+                    moved.len(),
+                    path.display()
+                );
+                None
+            }
+            Err(e) => Some(format!("cannot write {}: {e:#}", path.display())),
+        };
+    }
+    if moved.is_empty() {
+        return None;
+    }
+    let new = dir.join(format!("verify-{set}.json.new"));
+    let kept = match pin::save(&new, &about, all) {
+        Ok(()) => format!("; the new values are in {}", new.display()),
+        Err(_) => String::new(),
+    };
+    Some(format!(
+        "{} value(s) moved beyond their tolerance from {}{kept}; if the change is intended, \
+         accept it with `cargo xtask verify{flag} --accept`",
+        moved.len(),
+        path.display()
+    ))
 }
 
 /// A scratch directory for verify's runs, removed when verify ends.
@@ -343,6 +369,7 @@ impl Drop for Scratch {
 pub fn verify(
     quick: bool,
     check: bool,
+    accept: bool,
     out: Option<&Path>,
     bounds: &Path,
     jobs: usize,
@@ -366,6 +393,16 @@ pub fn verify(
     anyhow::ensure!(!cases.is_empty(), "{}: no cases selected", bounds.display());
     let shipped = workspace_root().join("reference/verify.json");
     let own_file = std::fs::canonicalize(bounds).ok() != std::fs::canonicalize(&shipped).ok();
+    anyhow::ensure!(
+        own_file || file.snapshot.is_some(),
+        "{}: no 'snapshot' section (the tolerances of the pinned norms)",
+        bounds.display()
+    );
+    anyhow::ensure!(
+        !(accept && own_file),
+        "--accept writes the pinned norms of the shipped bounds file; a file of your own pins \
+         nothing"
+    );
     // the runs: the selected cases, what the selected claims need beyond them, then (for the
     // shipped file) the rest of the quick preset
     let mut runs: Vec<Run> = Vec::new();
@@ -418,7 +455,12 @@ pub fn verify(
     );
     let mut failures = Vec::new();
     let mut results: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
-    let mut rounded: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
+    let mut pinned: BTreeMap<String, RunPin> = BTreeMap::new();
+    let policy = file.snapshot.clone().unwrap_or(Policy {
+        rel: 0.0,
+        rationale: String::new(),
+        rules: Vec::new(),
+    });
     for (key, &strict) in runs.iter().zip(&must_succeed) {
         let label = key.id();
         let row = rows.iter().find(|r| r.case == *key && r.current);
@@ -493,7 +535,7 @@ pub fn verify(
             .filter(|(_, r)| *r == key)
             .flat_map(|(c, _)| c.max.keys().chain(c.min.keys()).map(String::as_str))
             .collect();
-        rounded.insert(label.clone(), norms(&rec, &bounded));
+        pinned.insert(label.clone(), norms(&rec, &bounded, &policy));
         // a failed or interrupted run has nothing a claim may use
         let usable = rec.failure.is_none() && rec.status == "ok";
         results.insert(label, if usable { rec.metrics } else { BTreeMap::new() });
@@ -520,15 +562,18 @@ pub fn verify(
     }
     let set = if quick { "quick" } else { "full" };
     let snapshots = workspace_root().join("reference/snapshots");
+    let problem_of: BTreeMap<String, String> =
+        runs.iter().map(|r| (r.id(), r.problem.clone())).collect();
     match if own_file {
         None
     } else {
-        check_norms(&snapshots, set, &rounded)
+        check_norms(&snapshots, set, &pinned, &problem_of, &policy, accept)
     } {
         None if own_file => println!("norms: not snapshot-checked (a bounds file of your own)"),
         None => println!(
-            "norms: {} runs' error norms equal reference/snapshots/verify-{set}.snap",
-            rounded.len()
+            "norms: {} runs' error norms within their tolerances of \
+             reference/snapshots/verify-{set}.json",
+            pinned.len()
         ),
         Some(why) => {
             println!("norms: {why}");
@@ -552,35 +597,5 @@ pub fn verify(
             println!("  {f}");
         }
         Ok(ExitCode::from(1))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn norms_are_rounded_and_compared_with_the_snapshot() {
-        assert_eq!(sig(0.0123456), "1.23e-2");
-        assert_eq!(sig(-4.0), "-4.00e0");
-        assert_eq!(sig(f64::NAN), "NaN");
-        let dir = std::env::temp_dir().join(format!("sphbench-norms-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        let snap = "---\nsource: xtask/src/verify.rs\n---\n{\n  \"sod-ssph-std-n400\": {\n    \
-                    \"l1_rho\": \"1.23e-2\"\n  }\n}\n";
-        std::fs::write(dir.join("verify-unit.snap"), snap).unwrap();
-        let norms = |v: &str| {
-            BTreeMap::from([(
-                "sod-ssph-std-n400".to_string(),
-                BTreeMap::from([("l1_rho".to_string(), v.to_string())]),
-            )])
-        };
-        assert_eq!(check_norms(&dir, "unit", &norms("1.23e-2")), None);
-        let why = check_norms(&dir, "unit", &norms("1.24e-2")).expect("a changed norm is caught");
-        assert!(why.contains("verify-unit.snap"), "{why}");
-        // a set without a committed snapshot is a failure, not a pass
-        assert!(check_norms(&dir, "missing", &norms("1.23e-2")).is_some());
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }
