@@ -110,7 +110,7 @@ const RATIO_SERIES_Y: f64 = 0.05;
 /// (z = (γ-1)/(2γ)) and in its two-rarefaction first guess (also 1/z), where in a smooth flow
 /// the two pressures are close. There, with t = (a - b)/(a + b), ln(a/b) = 2 atanh t =
 /// 2t (1 + t²/3 + t⁴/5 + ...) summed to t^11 (the rest is below 2e-17 relative at |t| = 0.05),
-/// and e^y, y = z ln(a/b), is summed to y^9 / 9! (below 1e-17 at |y| = 0.05) or else is
+/// and e^y, y = z ln(a/b), is summed to y^8 / 8! (the rest is below 6e-18 at |y| = 0.05) or is
 /// [`exp`]: one division and about twenty multiplies and adds, where `powf` costs several
 /// times that. Farther from a = b it is [`powf`]. a = b gives exactly 1.
 #[inline]
@@ -119,31 +119,25 @@ pub fn ratio_pow(a: f64, b: f64, z: f64) -> f64 {
     if !(t.abs() <= RATIO_SERIES_T) {
         return powf(a / b, z);
     }
+    // Estrin's scheme: the powers first, so that the additions do not wait on one another (in a
+    // Horner chain each step waits for the last; GSPH on Gresho 64^2 ran 0.96x glibc's exp(z ln x)
+    // with Horner here)
     let t2 = t * t;
+    let t4 = t2 * t2;
+    let t8 = t4 * t4;
     // 2 atanh(t) / (2t) = sum t^(2k) / (2k + 1), k = 0..5
-    let s = 1.0
-        + t2 * (1.0 / 3.0
-            + t2 * (1.0 / 5.0 + t2 * (1.0 / 7.0 + t2 * (1.0 / 9.0 + t2 * (1.0 / 11.0)))));
+    let s = (1.0 + t2 * (1.0 / 3.0))
+        + t4 * ((1.0 / 5.0) + t2 * (1.0 / 7.0))
+        + t8 * ((1.0 / 9.0) + t2 * (1.0 / 11.0));
     let y = z * (2.0 * t * s);
     if !(y.abs() <= RATIO_SERIES_Y) {
         return exp(y);
     }
-    // exp(y) - 1 = sum y^k / k!, k = 1..9
-    const F: [f64; 9] = [
-        1.0,
-        1.0 / 2.0,
-        1.0 / 6.0,
-        1.0 / 24.0,
-        1.0 / 120.0,
-        1.0 / 720.0,
-        1.0 / 5040.0,
-        1.0 / 40320.0,
-        1.0 / 362880.0,
-    ];
-    let mut e = F[8];
-    for &c in F[..8].iter().rev() {
-        e = c + y * e;
-    }
+    // (e^y - 1) / y = sum y^k / (k + 1)!, k = 0..7 (the next term is below 6e-18)
+    let y2 = y * y;
+    let y4 = y2 * y2;
+    let e = ((1.0 + y * (1.0 / 2.0)) + y2 * ((1.0 / 6.0) + y * (1.0 / 24.0)))
+        + y4 * (((1.0 / 120.0) + y * (1.0 / 720.0)) + y2 * ((1.0 / 5040.0) + y * (1.0 / 40320.0)));
     1.0 + y * e
 }
 

@@ -78,7 +78,8 @@ pub struct StarPu {
     pub u: f64,
     /// The data generate vacuum; `p = 0` and `u` is the mean of the two front speeds.
     pub vacuum: bool,
-    /// Newton iterations used (0 for vacuum).
+    /// Newton iterations used (0 for vacuum, and for two rarefactions, whose star pressure
+    /// has a closed form).
     pub iterations: u32,
     /// False only if [`STAR_MAX_ITER`] was reached; the last iterate is returned.
     pub converged: bool,
@@ -169,7 +170,8 @@ pub fn star_pu(l: Primitive, c_l: f64, r: Primitive, c_r: f64, gamma: f64) -> (f
 /// (stop when 2|p_new - p|/(p_new + p) < tol), at most [`STAR_MAX_ITER`] iterations.
 ///
 /// Algorithm: Toro's adaptive guess (PVRS 4.47 / two-rarefaction 4.46 / two-shock 4.48), then
-/// Newton on f(p) = f_L + f_R + du (concave in p). A step that would cut p by more than half or
+/// Newton on f(p) = f_L + f_R + du (concave in p). A two-rarefaction value at or below both
+/// pressures is the root itself and is returned at once (`iterations == 0`). A step that would cut p by more than half or
 /// more than double it is taken in y = p^z instead: there rarefaction branches are linear and
 /// shock branches convex (gamma <= 5/3), so the y-step never goes below p* from the right (nor
 /// negative) and never beyond p_TR from the left. Plain Newton in p can go negative from the
@@ -219,12 +221,33 @@ pub fn star_pu_tol(l: Primitive, c_l: f64, r: Primitive, c_r: f64, gamma: f64, t
         // Toro 4.46 with p_lo^-z factored out, so that both powers are of ratios near 1 in a
         // smooth flow (math::ratio_pow's series); ordered by pressure, not by side, for the
         // mirror symmetry (at p_l = p_r the inner power is exactly 1 and the sum commutes)
-        let ((p_lo, c_lo), (p_hi, c_hi)) = if l.p <= r.p {
-            ((l.p, c_l), (r.p, c_r))
+        let ((p_lo, c_lo, s_lo), (p_hi, c_hi, s_hi)) = if l.p <= r.p {
+            ((l.p, c_l, &sl), (r.p, c_r, &sr))
         } else {
-            ((r.p, c_r), (l.p, c_l))
+            ((r.p, c_r, &sr), (l.p, c_l, &sl))
         };
-        p_lo * math::ratio_pow(w, c_lo + c_hi * math::ratio_pow(p_lo, p_hi, z), inv_z)
+        let ratio = math::ratio_pow(p_lo, p_hi, z);
+        let den = c_lo + c_hi * ratio;
+        let p_tr = p_lo * math::ratio_pow(w, den, inv_z);
+        if p_tr <= p_min && p_tr >= p_floor {
+            // Two rarefactions: 4.46 is the root itself, with (p*/p_lo)^z = w / den and
+            // (p*/p_hi)^z that times the ratio, so no iteration and no further power.
+            let q_lo = w / den;
+            let (f_lo, f_hi) = (s_lo.k * (q_lo - 1.0), s_hi.k * (q_lo * ratio - 1.0));
+            let (fl, fr) = if l.p <= r.p {
+                (f_lo, f_hi)
+            } else {
+                (f_hi, f_lo)
+            };
+            return StarPu {
+                p: p_tr,
+                u: 0.5 * (l.u + r.u) + 0.5 * (fr - fl),
+                vacuum: false,
+                iterations: 0,
+                converged: true,
+            };
+        }
+        p_tr
     } else {
         let gl = (sl.a / (ppv + sl.b)).sqrt();
         let gr = (sr.a / (ppv + sr.b)).sqrt();
@@ -1396,6 +1419,50 @@ mod tests {
         let (p, u) = star_pu(l, c, r, c, G);
         assert_rel("acoustic p*", p, 2.2 - 0.5 * 1.3 * c * 1e-6, 1e-12);
         assert_rel("acoustic u*", u, 0.7 + 0.5e-6, 1e-15);
+    }
+
+    /// Two rarefactions take the closed form (no iteration), and it is the root: Toro's test 2
+    /// (the 123 problem, p* = 0.00189 in his table 4.3), mirrored, and random pairs of
+    /// separating states against the reference iteration.
+    #[test]
+    fn two_rarefactions_take_the_closed_form() {
+        let g = 1.4;
+        let (l, r) = (
+            Primitive::new(1.0, -2.0, 0.4),
+            Primitive::new(1.0, 2.0, 0.4),
+        );
+        let c = l.sound_speed(g);
+        let s = star_pu_tol(l, c, r, c, g, STAR_TOL);
+        assert_eq!(s.iterations, 0);
+        assert_rel("123 p*", s.p, 0.00189, 3e-3);
+        assert_eq!(s.u, 0.0);
+        let mut rng = Lcg(77);
+        let mut closed = 0;
+        for _ in 0..2000 {
+            let (mut l, mut r) = (rng.state(5.0, 1.0), rng.state(5.0, 1.0));
+            (l.u, r.u) = (-l.u.abs(), r.u.abs());
+            let (cl, cr) = (l.sound_speed(g), r.sound_speed(g));
+            let s = star_pu_tol(l, cl, r, cr, g, STAR_TOL);
+            if s.vacuum || s.iterations > 0 {
+                continue;
+            }
+            closed += 1;
+            assert!(s.p <= l.p.min(r.p), "{l:?} {r:?} {s:?}");
+            let e = ExactRiemann::new(l, r, g).unwrap();
+            assert_rel("closed-form p*", s.p, e.star.p, 1e-13);
+            let scale = l.u.abs() + r.u.abs() + cl + cr;
+            assert!((s.u - e.star.u).abs() <= 1e-13 * scale, "{l:?} {r:?}");
+            // the mirrored pair: the same p, the opposite u, bit for bit
+            let m = star_pu_tol(r.mirrored(), cr, l.mirrored(), cl, g, STAR_TOL);
+            assert_eq!(
+                (m.p.to_bits(), (-m.u).to_bits()),
+                (s.p.to_bits(), s.u.to_bits())
+            );
+        }
+        assert!(
+            closed > 500,
+            "{closed} of 2000 separating pairs took the closed form"
+        );
     }
 
     #[test]
