@@ -79,53 +79,13 @@ fn numbers(dir: &Path) -> serde_json::Value {
 /// ln in the metrics); the mesh on Sedov and KH. Before `hydro::math` the four GSPH cases
 /// and `exact sedov` gave other bits under the mask on this machine; the mesh's did not (its
 /// HLLC solver calls no transcendental function) and stay as a guard.
-const CASES: &[&[&str]] = &[
-    &[
-        "123",
-        "--scheme",
-        "gsph",
-        "--gradient",
-        "i-ia",
-        "--limiter",
-        "minmod",
-        "--n",
-        "200",
-    ],
-    &[
-        "kh",
-        "--scheme",
-        "gsph",
-        "--gradient",
-        "i-ia",
-        "--n",
-        "32",
-        "--t-end",
-        "0.1",
-    ],
-    &[
-        "gresho",
-        "--scheme",
-        "gsph",
-        "--gradient",
-        "j-ia",
-        "--n",
-        "16",
-        "--t-end",
-        "0.2",
-    ],
-    &[
-        "sedov",
-        "--scheme",
-        "gsph",
-        "--gradient",
-        "i-ia",
-        "--n",
-        "10",
-        "--t-end",
-        "0.02",
-    ],
-    &["sedov", "--scheme", "fvm", "--n", "16", "--t-end", "0.01"],
-    &["kh", "--scheme", "fvm", "--n", "32", "--t-end", "0.2"],
+const CASES: &[&str] = &[
+    "123 --scheme gsph --gradient i-ia --limiter minmod --n 200",
+    "kh --scheme gsph --gradient i-ia --n 32 --t-end 0.1",
+    "gresho --scheme gsph --gradient j-ia --n 16 --t-end 0.2",
+    "sedov --scheme gsph --gradient i-ia --n 10 --t-end 0.02",
+    "sedov --scheme fvm --n 16 --t-end 0.01",
+    "kh --scheme fvm --n 32 --t-end 0.2",
 ];
 
 #[test]
@@ -140,7 +100,7 @@ fn runs_give_the_same_bits_under_the_fma_and_the_plain_builds_of_the_host_libm()
             ));
             let o = bin(masked)
                 .arg("run")
-                .args(*case)
+                .args(case.split_whitespace())
                 .args(["--threads", "1", "--out"])
                 .arg(&out)
                 .output()
@@ -148,22 +108,22 @@ fn runs_give_the_same_bits_under_the_fma_and_the_plain_builds_of_the_host_libm()
             assert_eq!(
                 o.status.code(),
                 Some(0),
-                "{case:?}: {}",
+                "{case}: {}",
                 String::from_utf8_lossy(&o.stderr)
             );
             dirs.push(out);
         }
         let (a, b) = (&dirs[0], &dirs[1]);
-        assert_eq!(numbers(a), numbers(b), "{case:?}: the records differ");
+        assert_eq!(numbers(a), numbers(b), "{case}: the records differ");
         let (fa, fb) = (files(a), files(b));
         assert!(!fa.is_empty());
         assert_eq!(
             fa.iter().map(|f| &f.0).collect::<Vec<_>>(),
             fb.iter().map(|f| &f.0).collect::<Vec<_>>(),
-            "{case:?}: different files"
+            "{case}: different files"
         );
         for ((name, x), (_, y)) in fa.iter().zip(&fb) {
-            assert!(x == y, "{case:?}: {name} differs under {MASK}");
+            assert!(x == y, "{case}: {name} differs under {MASK}");
         }
     }
 }
@@ -171,27 +131,23 @@ fn runs_give_the_same_bits_under_the_fma_and_the_plain_builds_of_the_host_libm()
 #[test]
 fn exact_solutions_give_the_same_bits_under_both_builds_of_the_host_libm() {
     for args in [
-        &["sedov", "--n", "400"][..],
-        &[
-            "riemann",
-            "--left",
-            "1,0,1",
-            "--right",
-            "0.125,0,0.1",
-            "--t",
-            "0.2",
-        ][..],
-        &["gresho", "--n", "200"][..],
+        "sedov --n 400",
+        "riemann --left 1,0,1 --right 0.125,0,0.1 --t 0.2",
+        "gresho --n 200",
     ] {
         let out: Vec<Vec<u8>> = [false, true]
             .map(|masked| {
-                let o = bin(masked).arg("exact").args(args).output().unwrap();
+                let o = bin(masked)
+                    .arg("exact")
+                    .args(args.split_whitespace())
+                    .output()
+                    .unwrap();
                 assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
                 o.stdout
             })
             .into();
         assert!(!out[0].is_empty());
-        assert!(out[0] == out[1], "exact {args:?} differs under {MASK}");
+        assert!(out[0] == out[1], "exact {args} differs under {MASK}");
     }
 }
 
