@@ -123,12 +123,16 @@ impl Preset {
                 bail!("problem '{}' is listed twice", e.name);
             }
             let sizes = |v: &[i64], what: &str| -> Result<Vec<usize>> {
-                v.iter()
-                    .map(|&n| match usize::try_from(n) {
-                        Ok(n) if n > 0 => Ok(n),
+                let mut out: Vec<usize> = Vec::new();
+                for &n in v {
+                    match usize::try_from(n) {
+                        // a repeated size would run every one of its cases twice
+                        Ok(n) if out.contains(&n) => bail!("{}: {what} lists {n} twice", e.name),
+                        Ok(n) if n > 0 => out.push(n),
                         _ => bail!("{}: {what} = {n} is not a positive integer", e.name),
-                    })
-                    .collect()
+                    }
+                }
+                Ok(out)
             };
             let (n, mesh) = (sizes(&e.n, "n")?, sizes(&e.mesh, "mesh")?);
             let mut combinations = Vec::new();

@@ -231,19 +231,24 @@ fn resolution(n: Option<i64>, problem: &str, scheme: solver::Method) -> anyhow::
     }
 }
 
-/// Warn when more threads are asked for than the machine has.
-fn warn_threads(threads: usize) {
+/// Warn when more threads are asked for than the machine has (`jobs` runs at a time).
+pub(crate) fn warn_threads(threads: usize, jobs: usize) {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if threads > cores {
+    if threads * jobs > cores {
+        let asked = if jobs > 1 {
+            format!("--jobs {jobs} x --threads {threads}")
+        } else {
+            format!("--threads {threads}")
+        };
         eprintln!(
-            "warning: --threads {threads} is more than this machine's {cores} cores; the \
-             per-core figures divide by {cores}"
+            "warning: {asked} is more than this machine's {cores} cores; the per-core figures \
+             divide by {cores}"
         );
     }
 }
 
 fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
-    warn_threads(a.threads);
+    warn_threads(a.threads, 1);
     let rec = if let Some(dir) = &a.resume {
         let rec = run::resume(dir, a.threads, true, a.checkpoint_every)?;
         println!("resumed {}", dir.display());
@@ -329,7 +334,10 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         );
         return Ok(ExitCode::from(1));
     }
-    if let Some(sig) = interrupt::requested() {
+    // the record decides: a signal that came after the last step found a finished run
+    if rec.status == "interrupted"
+        && let Some(sig) = interrupt::requested()
+    {
         eprintln!(
             "{label}: interrupted at step {} (t = {}); continue with: cargo xtask run --resume {}",
             rec.steps,
@@ -346,7 +354,13 @@ fn main() -> ExitCode {
     // the version of the tree as the process starts (what `cargo xtask` has just built), not
     // as it is when a long run ends and writes its record
     record::code_version();
-    if let Err(e) = interrupt::install() {
+    // only the commands that run simulations checkpoint on a signal; the others (an exact
+    // solution of any size, figures, measure, collect) keep the default and end at once
+    let checkpoints = matches!(
+        cli.cmd,
+        Cmd::Run(_) | Cmd::Verify { .. } | Cmd::Matrix(_) | Cmd::Converge(_)
+    );
+    if checkpoints && let Err(e) = interrupt::install() {
         eprintln!("error: cannot install the signal handlers: {e}");
         return ExitCode::from(2);
     }

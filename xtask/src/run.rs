@@ -680,6 +680,14 @@ fn run_dim<const D: usize>(
             }
         }
         done.next_stop += 1;
+        // a periodic checkpoint that fell due in the last step: with one step per output
+        // interval the step callback's break never stops a step short of its output
+        if done.next_stop < stops.len()
+            && every.is_some_and(|e| last_checkpoint.elapsed().as_secs_f64() >= e)
+        {
+            save(sim.as_ref(), &done, wall)?;
+            last_checkpoint = Instant::now();
+        }
     }
     bar.finish_and_clear();
     let end_totals = sim.totals();

@@ -1081,3 +1081,141 @@ fn two_shards_and_collect_give_the_unsharded_results_table() {
         stderr(&o)
     );
 }
+
+/// `exact` of any size has no checkpoint to write: SIGTERM ends it at once (the handlers of
+/// the simulation commands used to swallow it, and a billion-point profile ran on).
+#[test]
+fn exact_ends_at_once_on_sigterm() {
+    use std::os::unix::process::ExitStatusExt;
+    let mut child = bin()
+        .args([
+            "exact",
+            "riemann",
+            "--left",
+            "1,0,1",
+            "--right",
+            "0.125,0,0.1",
+            "--t",
+            "0.2",
+            "--n",
+            "1000000000",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let kill = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let clock = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if clock.elapsed() > Duration::from_secs(10) {
+            child.kill().unwrap();
+            panic!("exact still running 10 s after SIGTERM");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(status.signal(), Some(15), "{status:?}");
+}
+
+/// A size listed twice in a preset would run each of its cases twice: refused before any run.
+#[test]
+fn a_preset_listing_a_size_twice_is_refused_before_running() {
+    let d = scratch("preset-twice");
+    fs::write(
+        d.join("twice.toml"),
+        "description = \"x\"\n[[problem]]\nname = \"sod\"\nn = [100, 100]\n",
+    )
+    .unwrap();
+    let o = run(&["matrix", "--preset", "twice.toml", "--out", "M"], &d);
+    assert_refused(&o, "n lists 100 twice");
+    assert!(!d.join("M").exists(), "wrote before refusing");
+}
+
+/// The matrix warns of more threads than cores as `run` does.
+#[test]
+fn matrix_warns_of_more_threads_than_cores() {
+    let d = scratch("matrix-threads");
+    fs::write(
+        d.join("one.toml"),
+        "description = \"x\"\n[[problem]]\nname = \"sod\"\nn = [100]\ncombinations = [\"ssph-std\"]\n",
+    )
+    .unwrap();
+    let o = run(
+        &[
+            "matrix",
+            "--preset",
+            "one.toml",
+            "--threads",
+            "64",
+            "--out",
+            "M",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("warning: --threads 64 is more than this machine's"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// `--checkpoint-every` checkpoints also when each output interval is a single step (the step
+/// callback's break cannot stop a step short of its output there).
+#[test]
+fn periodic_checkpoints_happen_with_one_step_per_output() {
+    let d = scratch("every-step");
+    let o = run(
+        &[
+            "run",
+            "sod",
+            "--n",
+            "100",
+            "--outputs",
+            "400",
+            "--threads",
+            "1",
+            "--checkpoint-every",
+            "0.000001",
+            "--out",
+            "S",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let steps = record(&d.join("S"))["steps"].as_u64().unwrap();
+    let outputs = listed_snapshots(&d.join("S")).len() as u64;
+    assert!(steps < 2 * outputs, "{steps} steps for {outputs} outputs");
+    let checkpoints = stderr(&o).matches("checkpoint at step").count();
+    assert!(
+        checkpoints > 10,
+        "{checkpoints} checkpoints in {steps} steps: {}",
+        stderr(&o)
+    );
+}
+
+/// A stop asked for at the last step finds the run finished: exit 0, status ok, no hint to
+/// resume (it used to exit 130 and point at a --resume that then refused the finished run).
+#[test]
+fn a_signal_at_the_last_step_leaves_a_finished_run() {
+    let d = scratch("last-step");
+    let base = ["run", "sod", "--n", "100", "--threads", "1", "--out"];
+    let o = run(&[&base[..], &["W"]].concat(), &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let last = record(&d.join("W"))["steps"].as_u64().unwrap().to_string();
+    let o = run(
+        &[&base[..], &["L", "--interrupt-at-step", &last]].concat(),
+        &d,
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(!stderr(&o).contains("--resume"), "{}", stderr(&o));
+    assert_eq!(record(&d.join("L"))["status"], "ok");
+    assert_eq!(last_snapshot(&d.join("L")), last_snapshot(&d.join("W")));
+}

@@ -360,6 +360,9 @@ pub fn run_cases<'a>(
 }
 
 pub fn matrix(args: MatrixArgs) -> Result<ExitCode> {
+    if let Some(t) = args.exec.threads {
+        crate::warn_threads(t, args.exec.jobs);
+    }
     let (preset, all) = args.select.select()?;
     let shard = shard_from(args.shard, |k| std::env::var(k).ok())?;
     let out = args
