@@ -85,6 +85,9 @@ fn state(s: &str, side: &str) -> Result<Primitive> {
     })
 }
 
+/// The most points `exact sedov` writes (400 MB of profile in memory).
+const SEDOV_MAX_POINTS: usize = 10_000_000;
+
 pub fn exact(cmd: ExactCmd) -> Result<()> {
     match cmd {
         ExactCmd::Riemann {
@@ -138,14 +141,42 @@ pub fn exact(cmd: ExactCmd) -> Result<()> {
             t,
             n,
         } => {
+            // the profile is built whole before the first line: 40 bytes a point
+            ensure!(
+                n <= SEDOV_MAX_POINTS,
+                "--n must be at most {SEDOV_MAX_POINTS}, got {n}"
+            );
             let j = u32::try_from(j).unwrap_or(u32::MAX);
             let sol = problems::sedov_exact::SedovSolution::new(j, gamma, e0, rho0)
                 .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let r_shock = sol.shock_radius(t);
+            let rows = sol.sample(t, n);
+            // near gamma = 1 the inner density underflows to 0 (and u = p / ((g-1) rho) to
+            // inf); extreme E0 / t overflow p: refused rather than printed as inf
+            let bad = rows
+                .iter()
+                .find(|q| ![q.r, q.rho, q.vr, q.p, q.u].iter().all(|x| x.is_finite()));
+            if let Some(q) = bad.filter(|_| r_shock.is_finite()) {
+                anyhow::bail!(
+                    "the similarity solution at --gamma {gamma} --e0 {e0} --rho0 {rho0} --t {t} \
+                     is not representable in double precision: at r = {:e} it has rho = {:e}, \
+                     vr = {:e}, p = {:e}, u = {:e}",
+                    q.r,
+                    q.rho,
+                    q.vr,
+                    q.p,
+                    q.u
+                );
+            }
+            ensure!(
+                r_shock.is_finite() && r_shock > 0.0 && bad.is_none(),
+                "the shock radius at --e0 {e0} --rho0 {rho0} --t {t} is {r_shock:e}"
+            );
             let mut out = std::io::BufWriter::new(std::io::stdout().lock());
-            writeln!(out, "# r_shock={}", sol.shock_radius(t))?;
+            writeln!(out, "# r_shock={r_shock}")?;
             writeln!(out, "# alpha={}", sol.alpha())?;
             writeln!(out, "r,rho,vr,p,u")?;
-            for q in sol.sample(t, n) {
+            for q in rows {
                 writeln!(out, "{},{},{},{},{}", q.r, q.rho, q.vr, q.p, q.u)?;
             }
             out.flush()?;

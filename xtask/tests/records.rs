@@ -1219,3 +1219,24 @@ fn a_signal_at_the_last_step_leaves_a_finished_run() {
     assert_eq!(record(&d.join("L"))["status"], "ok");
     assert_eq!(last_snapshot(&d.join("L")), last_snapshot(&d.join("W")));
 }
+
+/// `exact sedov` refuses what it cannot write: a profile too large to hold, and parameters
+/// whose solution overflows or underflows double precision (it printed rows of inf).
+#[test]
+fn exact_sedov_refuses_sizes_and_parameters_it_cannot_represent() {
+    let d = scratch("exact-sedov");
+    for (args, needle) in [
+        (&["--n", "1000000000"][..], "--n must be at most 10000000"),
+        (&["--n", "0"][..], "must be a whole number >= 1"),
+        (&["--gamma", "1.0001"][..], "not representable"),
+        (&["--e0", "1e300", "--t", "1e-300"][..], "not representable"),
+        (&["--t", "0"][..], "must be a positive number"),
+    ] {
+        let o = run(&[&["exact", "sedov"][..], args].concat(), &d);
+        assert_refused(&o, needle);
+        assert!(o.stdout.is_empty(), "{args:?} wrote {}", stdout(&o));
+    }
+    let o = run(&["exact", "sedov", "--n", "50"], &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(!stdout(&o).contains("inf") && stdout(&o).lines().count() == 53);
+}
