@@ -148,7 +148,7 @@ impl Side {
             let dp = p - self.p;
             (dp * sq, p * sq * (1.0 - 0.5 * dp * inv))
         } else {
-            // near p_K (a smooth flow's pairs) a short series, several times cheaper than powf
+            // near p_K (a smooth flow's pairs) a short series in place of exp and ln
             let q = math::ratio_pow(p, self.p, z);
             (self.k * (q - 1.0), self.d * q)
         }
@@ -171,10 +171,10 @@ pub fn star_pu(l: Primitive, c_l: f64, r: Primitive, c_r: f64, gamma: f64) -> (f
 ///
 /// Algorithm: Toro's adaptive guess (PVRS 4.47 / two-rarefaction 4.46 / two-shock 4.48), then
 /// Newton on f(p) = f_L + f_R + du (concave in p). A two-rarefaction value at or below both
-/// pressures is the root itself and is returned at once (`iterations == 0`). A step that would cut p by more than half or
-/// more than double it is taken in y = p^z instead: there rarefaction branches are linear and
-/// shock branches convex (gamma <= 5/3), so the y-step never goes below p* from the right (nor
-/// negative) and never beyond p_TR from the left. Plain Newton in p can go negative from the
+/// pressures is the root itself and is returned at once (`iterations == 0`). A step that would
+/// cut p by more than half or more than double it is taken in y = p^z instead: there
+/// rarefaction branches are linear and shock branches convex (gamma <= 5/3), so the y-step never
+/// goes below p* from the right (nor negative) and never beyond p_TR from the left. Plain Newton in p can go negative from the
 /// right and crawls from far left (factor 1 - z in log p per step, slow for gamma near 1).
 /// Stopping on the change gives an error ~tol^2, i.e. round-off, at tol = 1e-10.
 /// p is floored at `max(p_max 2^-900, f64::MIN_POSITIVE)`. u* (Toro 4.9) uses f_K at the final
