@@ -276,6 +276,25 @@ pub fn execute(opts: &RunOptions, out: Option<&Path>) -> Result<RunRecord> {
     result
 }
 
+/// Remove what a killed process left half written (`write_atomic`'s `.NAME.PID.tmp`) from a
+/// run directory and its subdirectories, so that a resume does not carry it into the run.
+fn remove_temporaries(dir: &Path) -> Result<()> {
+    let Ok(entries) = fs::read_dir(dir) else {
+        return Ok(());
+    };
+    for e in entries.flatten() {
+        let path = e.path();
+        let name = e.file_name();
+        let name = name.to_string_lossy();
+        if path.is_dir() {
+            remove_temporaries(&path)?;
+        } else if name.starts_with('.') && name.ends_with(".tmp") {
+            fs::remove_file(&path).with_context(|| format!("cannot remove {}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
 /// Continue the interrupted run in `dir` from its checkpoint. `threads` and `progress` may
 /// differ from the original run (results do not depend on them).
 pub fn resume(
@@ -401,6 +420,7 @@ impl Dirs {
                 format!("cannot move {} to {}", out.display(), staging.display())
             })?;
         }
+        remove_temporaries(staging)?;
         self.check_writable()
     }
 

@@ -1240,3 +1240,32 @@ fn exact_sedov_refuses_sizes_and_parameters_it_cannot_represent() {
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     assert!(!stdout(&o).contains("inf") && stdout(&o).lines().count() == 53);
 }
+
+/// A process killed while writing leaves `.NAME.PID.tmp` files; a resume removes them instead
+/// of carrying them into the finished run.
+#[test]
+fn a_resume_drops_the_temporary_files_of_a_killed_writer() {
+    let d = scratch("tmp-files");
+    let base = ["run", "sod", "--n", "100", "--threads", "1", "--out"];
+    let o = run(&[&base[..], &["W"]].concat(), &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let o = run(
+        &[&base[..], &["C", "--interrupt-at-step", "20"]].concat(),
+        &d,
+    );
+    assert_eq!(code(&o), 130, "{}", stderr(&o));
+    let c = d.join("C");
+    let left = [
+        c.join(".run.json.4242.tmp"),
+        c.join("snapshots/.0003-t0.15.csv.4242.tmp"),
+    ];
+    for f in &left {
+        fs::write(f, b"half written").unwrap();
+    }
+    let o = run(&["run", "--resume", "C"], &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    for f in &left {
+        assert!(!f.exists(), "{} was carried into the run", f.display());
+    }
+    assert_eq!(last_snapshot(&c), last_snapshot(&d.join("W")));
+}
