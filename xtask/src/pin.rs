@@ -49,7 +49,7 @@ pub struct Rule {
     pub rationale: String,
 }
 
-/// The tolerance of one value, or None when it is not pinned.
+/// The tolerance of one value (see [`Policy::tolerance`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Tolerance {
     pub rel: f64,
@@ -86,6 +86,7 @@ impl Policy {
         Ok(())
     }
 
+    /// The tolerance of `problem`'s `metric`, or None when a rule leaves it out of the pin.
     pub fn tolerance(&self, problem: &str, metric: &str) -> Option<Tolerance> {
         let rule = self
             .rules

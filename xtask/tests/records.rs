@@ -22,6 +22,11 @@ fn run(args: &[&str], cwd: &Path) -> Output {
     bin().args(args).current_dir(cwd).output().unwrap()
 }
 
+/// `run` of a command line written as one string (arguments without spaces).
+fn run_line(line: &str, cwd: &Path) -> Output {
+    run(&line.split_whitespace().collect::<Vec<_>>(), cwd)
+}
+
 fn code(o: &Output) -> i32 {
     o.status.code().unwrap_or(-1)
 }
@@ -1088,18 +1093,10 @@ fn two_shards_and_collect_give_the_unsharded_results_table() {
 fn exact_ends_at_once_on_sigterm() {
     use std::os::unix::process::ExitStatusExt;
     let mut child = bin()
-        .args([
-            "exact",
-            "riemann",
-            "--left",
-            "1,0,1",
-            "--right",
-            "0.125,0,0.1",
-            "--t",
-            "0.2",
-            "--n",
-            "1000000000",
-        ])
+        .args(
+            "exact riemann --left 1,0,1 --right 0.125,0,0.1 --t 0.2 --n 1000000000"
+                .split_whitespace(),
+        )
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -1133,7 +1130,7 @@ fn a_preset_listing_a_size_twice_is_refused_before_running() {
         "description = \"x\"\n[[problem]]\nname = \"sod\"\nn = [100, 100]\n",
     )
     .unwrap();
-    let o = run(&["matrix", "--preset", "twice.toml", "--out", "M"], &d);
+    let o = run_line("matrix --preset twice.toml --out M", &d);
     assert_refused(&o, "n lists 100 twice");
     assert!(!d.join("M").exists(), "wrote before refusing");
 }
@@ -1147,18 +1144,7 @@ fn matrix_warns_of_more_threads_than_cores() {
         "description = \"x\"\n[[problem]]\nname = \"sod\"\nn = [100]\ncombinations = [\"ssph-std\"]\n",
     )
     .unwrap();
-    let o = run(
-        &[
-            "matrix",
-            "--preset",
-            "one.toml",
-            "--threads",
-            "64",
-            "--out",
-            "M",
-        ],
-        &d,
-    );
+    let o = run_line("matrix --preset one.toml --threads 64 --out M", &d);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     assert!(
         stderr(&o).contains("warning: --threads 64 is more than this machine's"),
@@ -1172,21 +1158,8 @@ fn matrix_warns_of_more_threads_than_cores() {
 #[test]
 fn periodic_checkpoints_happen_with_one_step_per_output() {
     let d = scratch("every-step");
-    let o = run(
-        &[
-            "run",
-            "sod",
-            "--n",
-            "100",
-            "--outputs",
-            "400",
-            "--threads",
-            "1",
-            "--checkpoint-every",
-            "0.000001",
-            "--out",
-            "S",
-        ],
+    let o = run_line(
+        "run sod --n 100 --outputs 400 --threads 1 --checkpoint-every 0.000001 --out S",
         &d,
     );
     assert_eq!(code(&o), 0, "{}", stderr(&o));
@@ -1206,14 +1179,11 @@ fn periodic_checkpoints_happen_with_one_step_per_output() {
 #[test]
 fn a_signal_at_the_last_step_leaves_a_finished_run() {
     let d = scratch("last-step");
-    let base = ["run", "sod", "--n", "100", "--threads", "1", "--out"];
-    let o = run(&[&base[..], &["W"]].concat(), &d);
+    let o = run_line("run sod --n 100 --threads 1 --out W", &d);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
-    let last = record(&d.join("W"))["steps"].as_u64().unwrap().to_string();
-    let o = run(
-        &[&base[..], &["L", "--interrupt-at-step", &last]].concat(),
-        &d,
-    );
+    let last = record(&d.join("W"))["steps"].as_u64().unwrap();
+    let line = format!("run sod --n 100 --threads 1 --out L --interrupt-at-step {last}");
+    let o = run_line(&line, &d);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     assert!(!stderr(&o).contains("--resume"), "{}", stderr(&o));
     assert_eq!(record(&d.join("L"))["status"], "ok");
@@ -1226,17 +1196,17 @@ fn a_signal_at_the_last_step_leaves_a_finished_run() {
 fn exact_sedov_refuses_sizes_and_parameters_it_cannot_represent() {
     let d = scratch("exact-sedov");
     for (args, needle) in [
-        (&["--n", "1000000000"][..], "--n must be at most 10000000"),
-        (&["--n", "0"][..], "must be a whole number >= 1"),
-        (&["--gamma", "1.0001"][..], "not representable"),
-        (&["--e0", "1e300", "--t", "1e-300"][..], "not representable"),
-        (&["--t", "0"][..], "must be a positive number"),
+        ("--n 1000000000", "--n must be at most 10000000"),
+        ("--n 0", "must be a whole number >= 1"),
+        ("--gamma 1.0001", "not representable"),
+        ("--e0 1e300 --t 1e-300", "not representable"),
+        ("--t 0", "must be a positive number"),
     ] {
-        let o = run(&[&["exact", "sedov"][..], args].concat(), &d);
+        let o = run_line(&format!("exact sedov {args}"), &d);
         assert_refused(&o, needle);
-        assert!(o.stdout.is_empty(), "{args:?} wrote {}", stdout(&o));
+        assert!(o.stdout.is_empty(), "{args} wrote {}", stdout(&o));
     }
-    let o = run(&["exact", "sedov", "--n", "50"], &d);
+    let o = run_line("exact sedov --n 50", &d);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     assert!(!stdout(&o).contains("inf") && stdout(&o).lines().count() == 53);
 }
@@ -1246,11 +1216,10 @@ fn exact_sedov_refuses_sizes_and_parameters_it_cannot_represent() {
 #[test]
 fn a_resume_drops_the_temporary_files_of_a_killed_writer() {
     let d = scratch("tmp-files");
-    let base = ["run", "sod", "--n", "100", "--threads", "1", "--out"];
-    let o = run(&[&base[..], &["W"]].concat(), &d);
+    let o = run_line("run sod --n 100 --threads 1 --out W", &d);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
-    let o = run(
-        &[&base[..], &["C", "--interrupt-at-step", "20"]].concat(),
+    let o = run_line(
+        "run sod --n 100 --threads 1 --out C --interrupt-at-step 20",
         &d,
     );
     assert_eq!(code(&o), 130, "{}", stderr(&o));
@@ -1262,7 +1231,7 @@ fn a_resume_drops_the_temporary_files_of_a_killed_writer() {
     for f in &left {
         fs::write(f, b"half written").unwrap();
     }
-    let o = run(&["run", "--resume", "C"], &d);
+    let o = run_line("run --resume C", &d);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     for f in &left {
         assert!(!f.exists(), "{} was carried into the run", f.display());

@@ -119,9 +119,8 @@ pub fn ratio_pow(a: f64, b: f64, z: f64) -> f64 {
     if !(t.abs() <= RATIO_SERIES_T) {
         return powf(a / b, z);
     }
-    // Estrin's scheme: the powers first, so that the additions do not wait on one another (in a
-    // Horner chain each step waits for the last; GSPH on Gresho 64^2 ran 0.96x glibc's exp(z ln x)
-    // with Horner here)
+    // Estrin's scheme: the powers first, so that the additions do not wait on one another as
+    // the steps of a Horner chain do
     let t2 = t * t;
     let t4 = t2 * t2;
     let t8 = t4 * t4;

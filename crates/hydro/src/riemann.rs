@@ -221,7 +221,8 @@ pub fn star_pu_tol(l: Primitive, c_l: f64, r: Primitive, c_r: f64, gamma: f64, t
         // Toro 4.46 with p_lo^-z factored out, so that both powers are of ratios near 1 in a
         // smooth flow (math::ratio_pow's series); ordered by pressure, not by side, for the
         // mirror symmetry (at p_l = p_r the inner power is exactly 1 and the sum commutes)
-        let ((p_lo, c_lo, s_lo), (p_hi, c_hi, s_hi)) = if l.p <= r.p {
+        let left_lo = l.p <= r.p;
+        let ((p_lo, c_lo, s_lo), (p_hi, c_hi, s_hi)) = if left_lo {
             ((l.p, c_l, &sl), (r.p, c_r, &sr))
         } else {
             ((r.p, c_r, &sr), (l.p, c_l, &sl))
@@ -234,11 +235,7 @@ pub fn star_pu_tol(l: Primitive, c_l: f64, r: Primitive, c_r: f64, gamma: f64, t
             // (p*/p_hi)^z that times the ratio, so no iteration and no further power.
             let q_lo = w / den;
             let (f_lo, f_hi) = (s_lo.k * (q_lo - 1.0), s_hi.k * (q_lo * ratio - 1.0));
-            let (fl, fr) = if l.p <= r.p {
-                (f_lo, f_hi)
-            } else {
-                (f_hi, f_lo)
-            };
+            let (fl, fr) = if left_lo { (f_lo, f_hi) } else { (f_hi, f_lo) };
             return StarPu {
                 p: p_tr,
                 u: 0.5 * (l.u + r.u) + 0.5 * (fr - fl),
