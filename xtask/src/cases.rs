@@ -271,7 +271,7 @@ impl Case {
     /// that changes the result) under the same code version.
     pub fn is_current(&self, rec: &RunRecord) -> bool {
         rec.status != "interrupted"
-            && rec.git_commit == code_version()
+            && rec.code_version == code_version()
             && self.options(0, false).spec().is_ok_and(|s| s == rec.spec)
     }
 

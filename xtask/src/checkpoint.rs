@@ -14,20 +14,7 @@ use crate::record::{RunSpec, code_version, write_atomic};
 
 const MAGIC: &[u8; 16] = b"sphbench-ckpt-1\n";
 
-/// 64-bit FNV-1a over 8-byte little-endian words (the tail zero-padded), then the length:
-/// fast enough for checkpoints of millions of particles, and any flipped bit changes it.
-pub fn hash(bytes: &[u8]) -> u64 {
-    const PRIME: u64 = 0x0000_0100_0000_01b3;
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut chunks = bytes.chunks_exact(8);
-    for c in &mut chunks {
-        h = (h ^ u64::from_le_bytes(c.try_into().expect("8 bytes"))).wrapping_mul(PRIME);
-    }
-    let mut tail = [0u8; 8];
-    tail[..chunks.remainder().len()].copy_from_slice(chunks.remainder());
-    h = (h ^ u64::from_le_bytes(tail)).wrapping_mul(PRIME);
-    (h ^ bytes.len() as u64).wrapping_mul(PRIME)
-}
+pub use crate::fnv::hash;
 
 /// Where a run stood when the checkpoint was written (besides the solver state).
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
@@ -40,6 +27,9 @@ pub struct Progress {
     #[serde(default)]
     pub paraview: Option<Vec<(f64, String)>>,
     pub series: BTreeMap<String, Vec<(f64, f64)>>,
+    /// [`hash`] of every file written so far (snapshots, exact curves, ParaView files), by
+    /// path in the run directory: a resume refuses a run whose files are not these.
+    pub files: BTreeMap<String, u64>,
     /// Solver wall seconds so far.
     pub wall_seconds: f64,
 }

@@ -5,7 +5,9 @@ mod checkpoint;
 mod converge;
 mod exact;
 mod figures;
+mod fnv;
 mod interrupt;
+mod lock;
 mod matrix;
 mod measure;
 mod paraview;
@@ -353,7 +355,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // the version of the tree as the process starts (what `cargo xtask` has just built), not
     // as it is when a long run ends and writes its record
-    record::code_version();
+    record::git_commit();
     // only the commands that run simulations checkpoint on a signal; the others (an exact
     // solution of any size, figures, measure, collect) keep the default and end at once
     let checkpoints = matches!(

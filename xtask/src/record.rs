@@ -94,8 +94,12 @@ pub struct RunRecord {
     pub totals_start: sph::Totals,
     pub totals_end: Option<sph::Totals>,
     pub crate_version: String,
-    /// The code version (see `code_version`).
+    /// The workspace's commit when the run was made (see `git_commit`), for provenance.
     pub git_commit: String,
+    /// The code version (see `code_version`): whether the record is current. Empty in
+    /// records written before it was recorded.
+    #[serde(default)]
+    pub code_version: String,
     /// Snapshot paths relative to the run directory, in time order.
     pub snapshots: Vec<String>,
     /// Exact curves at the snapshot times (same file names under exact/), where the problem
@@ -182,13 +186,20 @@ pub fn workspace_root() -> &'static Path {
         .expect("xtask lives one level below the workspace root")
 }
 
-/// The workspace's code version: its commit, and for a tree with uncommitted changes
-/// `-dirty-` plus a hash of the diff (two different dirty trees are different versions);
-/// "unknown" outside a checkout. Records and checkpoints carry it; a matrix case counts as
-/// done only under the same version, and a checkpoint resumes only under it.
-pub fn code_version() -> String {
-    static VERSION: std::sync::OnceLock<String> = std::sync::OnceLock::new();
-    VERSION
+/// The code version: a hash of the sources, manifests and lock file this binary was built
+/// from (`xtask/build.rs` lists them), fixed at build time. Records and checkpoints carry it;
+/// a matrix case counts as done only under the same version, and a checkpoint resumes only
+/// under it. Reports, tests and docs are not part of it, so committing a figure changes nothing.
+pub fn code_version() -> &'static str {
+    env!("SPHBENCH_CODE_VERSION")
+}
+
+/// The workspace's commit as the process starts, with `-dirty` when tracked files differ
+/// from it; "unknown" outside a checkout. Recorded where a run was made, for the reader: the
+/// code version, not the commit, decides whether a record is current.
+pub fn git_commit() -> String {
+    static COMMIT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    COMMIT
         .get_or_init(|| {
             let run = |args: &[&str]| {
                 std::process::Command::new("git")
@@ -198,20 +209,13 @@ pub fn code_version() -> String {
                     .output()
                     .ok()
                     .filter(|o| o.status.success())
-                    .map(|o| o.stdout)
+                    .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
             };
-            let text = |b: Vec<u8>| String::from_utf8_lossy(&b).trim().to_string();
-            match run(&["rev-parse", "HEAD"]).map(text) {
+            match run(&["rev-parse", "HEAD"]) {
                 Some(c) if !c.is_empty() => {
                     let dirty = run(&["status", "--porcelain", "--untracked-files=no"])
-                        .map(text)
                         .is_some_and(|s| !s.is_empty());
-                    if dirty {
-                        let diff = run(&["diff", "HEAD"]).unwrap_or_default();
-                        format!("{c}-dirty-{:016x}", crate::checkpoint::hash(&diff))
-                    } else {
-                        c
-                    }
+                    if dirty { format!("{c}-dirty") } else { c }
                 }
                 _ => "unknown".into(),
             }

@@ -10,12 +10,13 @@ use std::time::Instant;
 use problems::Problem;
 use sph::{GradientKind, KernelKind, LimiterKind, SchemeKind, Simulation, SolverConfig};
 
-use crate::checkpoint::{Checkpoint, Header, Progress};
+use crate::checkpoint::{self, Checkpoint, Header, Progress};
 use crate::interrupt;
+use crate::lock::RunLock;
 use crate::paraview;
 use crate::record::{
-    FailureRecord, RunRecord, RunSpec, code_version, profiles_csv, read_record, write_atomic,
-    write_atomic_with, write_json,
+    FailureRecord, RunRecord, RunSpec, code_version, git_commit, profiles_csv, read_record,
+    write_atomic, write_atomic_with, write_json,
 };
 use crate::snapshot_file::{self, Format};
 use crate::solver::{self, Method, Solver};
@@ -259,9 +260,22 @@ pub const NOT_APPLICABLE: &str = "-";
 
 /// Run into `out` (if given): written into a staging directory beside it and swapped in
 /// whole when the run ends, so `out` never holds a mix of two runs.
+/// Holds `out`'s lock for the whole run, so no other process writes or replaces it meanwhile.
 pub fn execute(opts: &RunOptions, out: Option<&Path>) -> Result<RunRecord> {
     let problem = problems::lookup(&opts.problem)?;
     // everything that can be checked without running, before anything is written
+    problems::with_problem!(&problem, p => opts.preflight(p.as_ref()))?;
+    let lock = out.map(|o| RunLock::acquire(o, "--out")).transpose()?;
+    execute_held(opts, out, lock.as_ref())
+}
+
+/// [`execute`] with `out`'s lock already held by the caller.
+pub fn execute_held(
+    opts: &RunOptions,
+    out: Option<&Path>,
+    _lock: Option<&RunLock>,
+) -> Result<RunRecord> {
+    let problem = problems::lookup(&opts.problem)?;
     problems::with_problem!(&problem, p => opts.preflight(p.as_ref()))?;
     let dirs = out.map(|o| Dirs::fresh(o, opts.force)).transpose()?;
     let staging = dirs.as_ref().map(|d| d.staging.clone());
@@ -303,9 +317,24 @@ pub fn resume(
     progress: bool,
     checkpoint_every: Option<f64>,
 ) -> Result<RunRecord> {
+    let lock = RunLock::acquire(dir, "--resume")?;
+    resume_held(dir, threads, progress, checkpoint_every, &lock)
+}
+
+/// [`resume`] with `dir`'s lock already held by the caller: the checkpoint is read only now,
+/// so a second resume that waited for the lock finds the run already continued.
+pub fn resume_held(
+    dir: &Path,
+    threads: usize,
+    progress: bool,
+    checkpoint_every: Option<f64>,
+    _lock: &RunLock,
+) -> Result<RunRecord> {
     let (dirs, path) = Dirs::locate(dir)?;
     // checked before the directory is touched
     let ckpt = Checkpoint::read(&path)?;
+    let run_dir = path.parent().expect("a checkpoint lies in a run directory");
+    check_bound(run_dir, &ckpt)?;
     let spec = &ckpt.header.spec;
     let opts = RunOptions {
         threads,
@@ -315,8 +344,63 @@ pub fn resume(
     };
     let problem = problems::lookup(&spec.problem)?;
     problems::with_problem!(&problem, p => opts.preflight(p.as_ref()))?;
-    dirs.take_over()?;
+    dirs.take_over(&ckpt.header.progress.files)?;
     problems::with_problem!(&problem, p => run_dim(p.as_ref(), &opts, Some(dirs), Some(ckpt)))
+}
+
+fn hash_file(path: &Path) -> Result<u64> {
+    let bytes = fs::read(path).with_context(|| format!("cannot read back {}", path.display()))?;
+    Ok(checkpoint::hash(&bytes))
+}
+
+/// A short name of a run for messages.
+fn describe(spec: &RunSpec) -> String {
+    let gradient = Some(&spec.gradient).filter(|g| *g != NOT_APPLICABLE);
+    format!(
+        "{} {}{} n={} to t = {}",
+        spec.problem,
+        spec.scheme,
+        gradient.map(|g| format!(" {g}")).unwrap_or_default(),
+        spec.n,
+        spec.t_end
+    )
+}
+
+/// A checkpoint continues only the run it was written by: the run record beside it (if any)
+/// has its spec, and every file it lists is there with the bytes it recorded.
+fn check_bound(run_dir: &Path, ckpt: &Checkpoint) -> Result<()> {
+    let spec = &ckpt.header.spec;
+    if let Ok(rec) = read_record(&run_dir.join("run.json")) {
+        ensure!(
+            rec.spec == *spec,
+            "{}: its {CHECKPOINT} belongs to another run ({}) than its run.json ({});              --force reruns the run",
+            run_dir.display(),
+            describe(spec),
+            describe(&rec.spec)
+        );
+    }
+    let p = &ckpt.header.progress;
+    let listed = p.snapshots.iter().chain(&p.exact);
+    for rel in listed {
+        ensure!(
+            p.files.contains_key(rel),
+            "{}: the checkpoint lists {rel} without its hash (not written by this code)",
+            run_dir.display()
+        );
+    }
+    for (rel, &h) in &p.files {
+        let path = run_dir.join(rel);
+        let why = match fs::read(&path) {
+            Err(_) => "is missing",
+            Ok(b) if checkpoint::hash(&b) != h => "differs from the file the run wrote",
+            Ok(_) => continue,
+        };
+        bail!(
+            "{}: {rel} {why} (deleted, edited or copied in since the checkpoint); the run              cannot be continued from it: --force reruns it",
+            run_dir.display()
+        );
+    }
+    Ok(())
 }
 
 /// File stem shared by a snapshot and its exact curves: output index, then the time at full
@@ -409,7 +493,9 @@ impl Dirs {
     }
 
     /// Continue in the staging directory: move `out` there if the checkpoint is in `out`.
-    fn take_over(&self) -> Result<()> {
+    /// Output files the checkpoint does not list (written after it, by a run killed later)
+    /// are removed: the continued run writes them again.
+    fn take_over(&self, listed: &std::collections::BTreeMap<String, u64>) -> Result<()> {
         let (out, staging) = (&self.out, &self.staging);
         if !staging.join(CHECKPOINT).is_file() {
             if staging.exists() {
@@ -421,6 +507,18 @@ impl Dirs {
             })?;
         }
         remove_temporaries(staging)?;
+        for sub in ["snapshots", "exact", PARAVIEW] {
+            let Ok(entries) = fs::read_dir(staging.join(sub)) else {
+                continue;
+            };
+            for e in entries.flatten() {
+                let rel = format!("{sub}/{}", e.file_name().to_string_lossy());
+                if e.path().is_file() && !listed.contains_key(&rel) {
+                    fs::remove_file(e.path())
+                        .with_context(|| format!("cannot remove {}", e.path().display()))?;
+                }
+            }
+        }
         self.check_writable()
     }
 
@@ -596,7 +694,7 @@ fn run_dim<const D: usize>(
     let save = |sim: &dyn Solver<D>, done: &Progress, wall: f64| -> Result<()> {
         let Some(d) = &dirs else { return Ok(()) };
         let mut c = Checkpoint::new(Header {
-            code_version: code_version(),
+            code_version: code_version().into(),
             crate_version: env!("CARGO_PKG_VERSION").into(),
             solver: sim.kind().into(),
             spec: spec.clone(),
@@ -676,26 +774,28 @@ fn run_dim<const D: usize>(
         if is_output && let Some(d) = &dirs {
             let stem = output_stem(done.snapshots.len(), t_stop);
             let rel = format!("snapshots/{stem}.{format}");
-            write_atomic_with(&d.staging.join(&rel), |w| {
-                snapshot_file::write(&snap, format, w)
-            })?;
+            let path = d.staging.join(&rel);
+            write_atomic_with(&path, |w| snapshot_file::write(&snap, format, w))?;
+            done.files.insert(rel.clone(), hash_file(&path)?);
             done.snapshots.push(rel);
             if let Some(series) = &mut done.paraview {
                 let file = format!("{stem}.vtu");
-                write_atomic(
-                    &d.staging.join(PARAVIEW).join(&file),
-                    &paraview::vtu_bytes(&snap),
-                )?;
+                let vtu = paraview::vtu_bytes(&snap);
+                write_atomic(&d.staging.join(PARAVIEW).join(&file), &vtu)?;
+                done.files
+                    .insert(format!("{PARAVIEW}/{file}"), checkpoint::hash(&vtu));
                 series.push((snap.t, file));
                 // rewritten at each output, so that a stopped run's series opens too
-                write_atomic(
-                    &d.staging.join(PARAVIEW).join(PVD),
-                    &paraview::pvd_bytes(series),
-                )?;
+                let pvd = paraview::pvd_bytes(series);
+                write_atomic(&d.staging.join(PARAVIEW).join(PVD), &pvd)?;
+                done.files
+                    .insert(format!("{PARAVIEW}/{PVD}"), checkpoint::hash(&pvd));
             }
             if let Some(prof) = problem.exact(t_stop, EXACT_SAMPLES) {
                 let rel = format!("exact/{stem}.csv");
-                write_atomic(&d.staging.join(&rel), &profiles_csv(&prof)?)?;
+                let csv = profiles_csv(&prof)?;
+                write_atomic(&d.staging.join(&rel), &csv)?;
+                done.files.insert(rel.clone(), checkpoint::hash(&csv));
                 done.exact.push(rel);
             }
         }
@@ -753,7 +853,8 @@ fn run_dim<const D: usize>(
             v.iter().all(|x| x.is_finite())
         }),
         crate_version: env!("CARGO_PKG_VERSION").into(),
-        git_commit: code_version(),
+        git_commit: git_commit(),
+        code_version: code_version().into(),
         snapshots: done.snapshots,
         exact: done.exact,
         paraview: done

@@ -16,7 +16,6 @@
 //! The driver is here; [`shard`] picks a share of the cases, [`lock`] keeps two processes off
 //! one case, [`results`] reads the records back into the results table (and `collect`).
 
-mod lock;
 pub mod results;
 pub mod shard;
 #[cfg(test)]
@@ -38,9 +37,9 @@ use crate::cases::{self, Case, Filter, Preset};
 use crate::checkpoint::Checkpoint;
 use crate::interrupt;
 use crate::record::{RunRecord, read_record, write_atomic};
-use crate::run::{self, RunOptions, execute};
+use crate::run::{self, RunOptions, execute_held};
 
-use lock::CaseLock;
+use crate::lock::RunLock;
 pub use results::{CollectArgs, Outcome, Row, collect, rows_on_disk};
 use results::{ERROR_TXT, RUN_JSON, print_table, write_results};
 use shard::{Shard, parse_shard, shard_from};
@@ -147,19 +146,20 @@ fn run_case(
     dir: &Path,
     threads: usize,
     interrupt_at_step: Option<u64>,
+    lock: &RunLock,
 ) -> Result<String, String> {
     let clock = Instant::now();
     let resume = resumable(dir, case);
     let result = catch_unwind(AssertUnwindSafe(|| {
         if resume {
-            run::resume(dir, threads, false, None)
+            run::resume_held(dir, threads, false, None, lock)
         } else {
             let opts = RunOptions {
                 force: true,
                 interrupt_at_step,
                 ..case.options(threads, false)
             };
-            execute(&opts, Some(dir))
+            execute_held(&opts, Some(dir), Some(lock))
         }
     }))
     .unwrap_or_else(|payload| {
@@ -301,13 +301,21 @@ pub fn run_cases<'a>(
     // another process holds
     let errors: Mutex<Vec<(Case, String)>> = Mutex::new(Vec::new());
     let busy = AtomicUsize::new(0);
+    let done_elsewhere: Mutex<Vec<String>> = Mutex::new(Vec::new());
     let worker = || {
         while interrupt::requested().is_none() {
             let k = next.fetch_add(1, Ordering::Relaxed);
             let Some(&case) = todo.get(k) else { break };
             let id = case.id();
             let dir = out.join(&id);
-            let lock = match CaseLock::take(out, &id) {
+            let lock = match RunLock::take(&dir) {
+                Ok(Ok(lock)) if !force && finished(&dir, case).is_some() => {
+                    // finished by another process since the check above
+                    drop(lock);
+                    report(&id, "skipped (done)");
+                    done_elsewhere.lock().unwrap().push(id);
+                    continue;
+                }
                 Ok(Ok(lock)) => lock,
                 Ok(Err(holder)) => {
                     report(&id, &format!("skipped ({holder})"));
@@ -322,7 +330,7 @@ pub fn run_cases<'a>(
                 }
             };
             flying(&id, true);
-            let result = run_case(case, &dir, threads, interrupt_at_step);
+            let result = run_case(case, &dir, threads, interrupt_at_step, &lock);
             flying(&id, false);
             match result {
                 Ok(text) => report(&id, &text),
@@ -351,10 +359,12 @@ pub fn run_cases<'a>(
     }
     bar.finish_and_clear();
     let errors = errors.into_inner().unwrap();
+    let done_elsewhere = done_elsewhere.into_inner().unwrap();
+    todo.retain(|c| !done_elsewhere.contains(&c.id()));
     Ok(Ran {
         todo,
         errors,
-        skipped,
+        skipped: skipped + done_elsewhere.len(),
         busy: busy.into_inner(),
     })
 }

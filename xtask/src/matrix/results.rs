@@ -161,7 +161,7 @@ pub fn collect(args: CollectArgs) -> Result<ExitCode> {
 }
 
 /// The fixed leading columns of results.csv; metric columns follow, sorted by name.
-pub const FIXED_COLUMNS: [&str; 17] = [
+pub const FIXED_COLUMNS: [&str; 18] = [
     "id",
     "problem",
     "scheme",
@@ -171,6 +171,7 @@ pub const FIXED_COLUMNS: [&str; 17] = [
     "t_end",
     "current",
     "git_commit",
+    "code_version",
     "particles",
     "status",
     "failure_t",
@@ -213,6 +214,7 @@ pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
                         rec.spec.t_end.to_string(),
                         if r.current { "yes" } else { "no" }.to_string(),
                         rec.git_commit.clone(),
+                        rec.code_version.clone(),
                         rec.particles.to_string(),
                         rec.status.clone(),
                         f.map(|f| f.t.to_string()).unwrap_or_default(),
@@ -225,7 +227,9 @@ pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
                 }
                 Outcome::Error(msg) => {
                     row.push(c.t_end.map(|t| t.to_string()).unwrap_or_default());
-                    row.extend(["yes", "", "", "error", "", "", msg, "", "", ""].map(String::from));
+                    row.extend(
+                        ["yes", "", "", "", "error", "", "", msg, "", "", ""].map(String::from),
+                    );
                 }
             }
             row.extend(

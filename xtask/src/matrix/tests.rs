@@ -1,6 +1,5 @@
 //! The matrix's tests: selection through the command line, shards, results, locks.
 
-use super::lock::{CaseLock, host};
 use super::results::*;
 use super::shard::*;
 use super::*;
@@ -51,7 +50,8 @@ fn record(c: &Case, metrics: &[(&str, f64)], failure: Option<FailureRecord>) -> 
         totals_start: totals,
         totals_end: Some(totals),
         crate_version: "0.1.0".into(),
-        git_commit: code_version(),
+        git_commit: "c".into(),
+        code_version: code_version().into(),
         snapshots: vec![],
         exact: vec![],
         paraview: vec![],
@@ -383,7 +383,7 @@ fn finished_cases_are_recognised_on_disk() {
         |r| r.spec.kappa_max = 10.0,
         |r| r.spec.gsph_gradh = true,
         |r| r.spec.neighbours = 9.0,
-        |r| r.git_commit = "0123abc".into(),
+        |r| r.code_version = "src-0123abc".into(),
         |r| r.status = "interrupted".into(),
     ];
     for change in variants {
@@ -402,24 +402,5 @@ fn finished_cases_are_recognised_on_disk() {
     write_atomic(&dir.join(ERROR_TXT), b"boom\n").unwrap();
     let rows = rows_on_disk(&[root.as_path()], std::slice::from_ref(&c)).unwrap();
     assert_eq!(rows[0].outcome, Outcome::Error("boom".into()));
-    let _ = fs::remove_dir_all(&root);
-}
-
-#[test]
-fn case_locks_exclude_a_second_holder_and_expire_with_their_process() {
-    let root = std::env::temp_dir().join(format!("sphbench-lock-test-{}", std::process::id()));
-    fs::create_dir_all(&root).unwrap();
-    let a = CaseLock::take(&root, "x").unwrap().unwrap();
-    assert!(CaseLock::take(&root, "x").unwrap().is_err());
-    drop(a);
-    let b = CaseLock::take(&root, "x").unwrap().unwrap();
-    drop(b);
-    // a lock left by a process that is gone is taken over
-    write_atomic(
-        &root.join(".x.lock"),
-        format!("999999999 {}\n", host()).as_bytes(),
-    )
-    .unwrap();
-    assert!(CaseLock::take(&root, "x").unwrap().is_ok());
     let _ = fs::remove_dir_all(&root);
 }
