@@ -193,7 +193,7 @@ impl Problem<3> for Blob {
         }
     }
 
-    fn scene(&self, n: usize) -> Result<Scene<3>, ProblemError> {
+    fn check_resolution(&self, n: usize) -> Result<(), ProblemError> {
         if !(N_MIN..=N_MAX).contains(&n) {
             return Err(ProblemError::Resolution {
                 problem: "blob",
@@ -201,6 +201,11 @@ impl Problem<3> for Blob {
                 need: format!("{N_MIN} to {N_MAX} wind particles per cloud radius"),
             });
         }
+        Ok(())
+    }
+
+    fn scene(&self, n: usize) -> Result<Scene<3>, ProblemError> {
+        self.check_resolution(n)?;
         let (dx, dxc) = self.spacings(n);
         let (c, rc) = (self.centre(), self.r_cloud);
         let wind = fill(

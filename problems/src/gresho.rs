@@ -126,7 +126,7 @@ impl Problem<2> for Gresho {
         }
     }
 
-    fn scene(&self, n: usize) -> Result<Scene<2>, ProblemError> {
+    fn check_resolution(&self, n: usize) -> Result<(), ProblemError> {
         if n < 16 {
             return Err(ProblemError::Resolution {
                 problem: "gresho",
@@ -135,6 +135,11 @@ impl Problem<2> for Gresho {
                     .into(),
             });
         }
+        Ok(())
+    }
+
+    fn scene(&self, n: usize) -> Result<Scene<2>, ProblemError> {
+        self.check_resolution(n)?;
         let d = self.domain();
         let dx = 1.0 / n as f64;
         let mut p = Particles::default();

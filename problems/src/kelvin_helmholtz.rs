@@ -185,7 +185,7 @@ impl Problem<2> for KelvinHelmholtz {
         }
     }
 
-    fn scene(&self, n: usize) -> Result<Scene<2>, ProblemError> {
+    fn check_resolution(&self, n: usize) -> Result<(), ProblemError> {
         if n < 16 || !n.is_multiple_of(4) {
             return Err(ProblemError::Resolution {
                 problem: "kh",
@@ -193,6 +193,11 @@ impl Problem<2> for KelvinHelmholtz {
                 need: "a multiple of 4, at least 16".into(),
             });
         }
+        Ok(())
+    }
+
+    fn scene(&self, n: usize) -> Result<Scene<2>, ProblemError> {
+        self.check_resolution(n)?;
         let dx = 1.0 / n as f64;
         // dense band: square lattice of spacing dx, n x n/2 points
         let dense = cubic(

@@ -105,6 +105,9 @@ pub trait Problem<const D: usize>: Sync + Send {
     fn particle_count(&self, n: usize) -> f64 {
         (n as f64).powi(D as i32) * self.domain().volume()
     }
+    /// Whether `n` is a resolution the problem can be set up at (checked without building the
+    /// scene, so that a matrix refuses a bad size before its first run); `scene` checks it too.
+    fn check_resolution(&self, n: usize) -> Result<(), ProblemError>;
     /// Particles at resolution `n` sampling [`Problem::initial`].
     fn scene(&self, n: usize) -> Result<Scene<D>, ProblemError>;
     /// Metrics of a snapshot; `start` is the run's t = 0 snapshot.

@@ -171,7 +171,7 @@ impl Problem<3> for Sedov {
         }
     }
 
-    fn scene(&self, n: usize) -> Result<Scene<3>, ProblemError> {
+    fn check_resolution(&self, n: usize) -> Result<(), ProblemError> {
         if !(N_MIN..=N_MAX).contains(&n) {
             return Err(ProblemError::Resolution {
                 problem: "sedov",
@@ -181,6 +181,11 @@ impl Problem<3> for Sedov {
                 ),
             });
         }
+        Ok(())
+    }
+
+    fn scene(&self, n: usize) -> Result<Scene<3>, ProblemError> {
+        self.check_resolution(n)?;
         let d = self.domain();
         let dx = 1.0 / n as f64;
         let points = cubic(d.lo, d.hi, [n, n, n]);

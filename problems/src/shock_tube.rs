@@ -149,6 +149,17 @@ impl ShockTube {
         self.left.rho.max(self.right.rho)
     }
 
+    /// Particles left and right of the interface at resolution `n` (n per unit length on the
+    /// denser side, equal masses).
+    fn side_counts(&self, n: usize) -> (usize, usize) {
+        let (a, b) = self.tube;
+        let (len_l, len_r) = (self.x0 - a, b - self.x0);
+        let per_len = |rho: f64| n as f64 * rho / self.denser();
+        let n_l = (per_len(self.left.rho) * len_l).round() as usize;
+        let n_r = (per_len(self.right.rho) * len_r).round() as usize;
+        (n_l, n_r)
+    }
+
     fn exact_at(&self, x: f64, t: f64) -> Primitive {
         if t <= 0.0 {
             return if x < self.x0 { self.left } else { self.right };
@@ -236,12 +247,8 @@ impl Problem<1> for ShockTube {
         }
     }
 
-    fn scene(&self, n: usize) -> Result<Scene<1>, ProblemError> {
-        let (a, b) = self.tube;
-        let (len_l, len_r) = (self.x0 - a, b - self.x0);
-        let per_len = |rho: f64| n as f64 * rho / self.denser();
-        let n_l = (per_len(self.left.rho) * len_l).round() as usize;
-        let n_r = (per_len(self.right.rho) * len_r).round() as usize;
+    fn check_resolution(&self, n: usize) -> Result<(), ProblemError> {
+        let (n_l, n_r) = self.side_counts(n);
         if n_l < 8 || n_r < 8 {
             return Err(ProblemError::Resolution {
                 problem: self.name,
@@ -251,6 +258,13 @@ impl Problem<1> for ShockTube {
                 ),
             });
         }
+        Ok(())
+    }
+
+    fn scene(&self, n: usize) -> Result<Scene<1>, ProblemError> {
+        self.check_resolution(n)?;
+        let (n_l, n_r) = self.side_counts(n);
+        let (a, b) = self.tube;
         let mut p = Particles::default();
         // masses match the density exactly on each side; they differ from each other only by
         // the rounding of the particle counts

@@ -99,7 +99,7 @@ impl Problem<2> for Square {
         }
     }
 
-    fn scene(&self, n: usize) -> Result<Scene<2>, ProblemError> {
+    fn check_resolution(&self, n: usize) -> Result<(), ProblemError> {
         // equal masses need dx_light / dx_dense = sqrt(rho_dense / rho_light) = 2 on a lattice
         // that also fits the square: the dense lattice has n per side, the light one n per unit
         if n < 8 || !n.is_multiple_of(2) {
@@ -109,6 +109,13 @@ impl Problem<2> for Square {
                 need: "an even number of at least 8".into(),
             });
         }
+        Ok(())
+    }
+
+    fn scene(&self, n: usize) -> Result<Scene<2>, ProblemError> {
+        // equal masses need dx_light / dx_dense = sqrt(rho_dense / rho_light) = 2 on a lattice
+        // that also fits the square: the dense lattice has n per side, the light one n per unit
+        self.check_resolution(n)?;
         let d = self.domain();
         let dense_dx = 2.0 * HALF / n as f64;
         let light_dx = 1.0 / n as f64;

@@ -10,6 +10,22 @@ use std::fs::{self, File};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// The lock files this process holds, so that a hard exit (which runs no destructors) can
+/// still remove them.
+static HELD: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn held() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    HELD.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Remove the files of every lock this process holds (it is about to exit; the kernel
+/// releases the locks themselves).
+pub fn remove_held() {
+    for p in held().iter() {
+        let _ = fs::remove_file(p);
+    }
+}
+
 /// A held lock on one run directory; released (and its file removed) when dropped.
 pub struct RunLock {
     path: PathBuf,
@@ -86,6 +102,7 @@ impl RunLock {
                 let mut file = file;
                 file.set_len(0)?;
                 write!(file, "{} {}", std::process::id(), host())?;
+                held().push(path.clone());
                 return Ok(Ok(Self { path, _file: file }));
             }
         }
@@ -108,6 +125,7 @@ impl Drop for RunLock {
     fn drop(&mut self) {
         // removed while still held, so no other process can hold a lock on a file that is gone
         let _ = fs::remove_file(&self.path);
+        held().retain(|p| *p != self.path);
     }
 }
 

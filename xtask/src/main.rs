@@ -43,8 +43,11 @@ enum Cmd {
     /// ends. SIGINT or SIGTERM stops it after the current step with a checkpoint and a record
     /// of status "interrupted"; `--resume DIR` continues it bit for bit.
     ///
+    /// A second signal ends it at once, recording the run as it stood at its last output.
+    ///
     /// Exit status: 0 when the run finished, 1 when it failed numerically (the failure is
-    /// recorded in run.json), 2 for bad input, 128 + signal when interrupted.
+    /// recorded in run.json), 2 for bad input (or another process writing --out), 3 when a
+    /// second signal ended it at once, 128 + signal when interrupted with a checkpoint.
     #[command(after_help = problem_help())]
     Run(Box<RunArgs>),
     /// Run the quick preset and the verification set; check the bounds and claims of
@@ -317,7 +320,7 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         )
     };
     println!(
-        "{label}: {} after {} steps, t = {}, {:.3} s, {:.3e} {}-updates/s/core",
+        "{label}: {} after {} steps, t = {:?}, {:.3} s, {:.3e} {}-updates/s/core",
         rec.status,
         rec.steps,
         rec.t_reached,
@@ -331,7 +334,7 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     println!("  wrote {}", out.join("run.json").display());
     if let Some(f) = &rec.failure {
         eprintln!(
-            "{label}: numerical failure at step {} (t = {}): {}",
+            "{label}: numerical failure at step {} (t = {:?}): {}",
             f.step, f.t, f.reason
         );
         return Ok(ExitCode::from(1));
@@ -341,7 +344,7 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         && let Some(sig) = interrupt::requested()
     {
         eprintln!(
-            "{label}: interrupted at step {} (t = {}); continue with: cargo xtask run --resume {}",
+            "{label}: interrupted at step {} (t = {:?}); continue with: cargo xtask run --resume {}",
             rec.steps,
             rec.t_reached,
             out.display()

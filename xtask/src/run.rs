@@ -148,14 +148,39 @@ impl RunOptions {
         })
     }
 
-    /// Check what can be checked before running: the spec, the times and the memory need.
+    /// Check what can be checked without running: the spec, the resolution, the times, the
+    /// outputs and the memory need.
+    pub fn check(&self) -> Result<()> {
+        let problem = problems::lookup(&self.problem)?;
+        problems::with_problem!(&problem, p => self.preflight(p.as_ref()))
+    }
+
     fn preflight<const D: usize>(&self, problem: &dyn Problem<D>) -> Result<()> {
         let spec = self.spec_dim(problem)?;
-        if !(spec.t_end.is_finite() && spec.t_end > 0.0) {
-            bail!("--t-end must be a positive number, got {}", spec.t_end);
+        if self.scheme != Method::Fvm {
+            problem.check_resolution(self.n)?;
         }
-        if self.outputs == Some(0) {
-            bail!("--outputs must be at least 1");
+        if !(spec.t_end.is_finite() && spec.t_end > 0.0) {
+            bail!("--t-end must be a positive number, got {:?}", spec.t_end);
+        }
+        let longest = problem.t_end() * MAX_T_END_FACTOR;
+        if spec.t_end > longest {
+            bail!(
+                "--t-end {:?} is more than {MAX_T_END_FACTOR} times {}'s end time ({:?}): at \
+                 the problem's time steps that is more steps than any run can take; the \
+                 longest accepted is {longest:?}",
+                spec.t_end,
+                problem.name(),
+                problem.t_end()
+            );
+        }
+        match self.outputs {
+            Some(0) => bail!("--outputs must be at least 1"),
+            Some(k) if k > MAX_OUTPUTS => bail!(
+                "--outputs {k} is more than {MAX_OUTPUTS} snapshots (each is a file of every \
+                 particle): take fewer"
+            ),
+            _ => {}
         }
         if let Some(m) = self.checkpoint_every
             && !(m.is_finite() && m > 0.0)
@@ -265,6 +290,9 @@ pub fn execute(opts: &RunOptions, out: Option<&Path>) -> Result<RunRecord> {
     let problem = problems::lookup(&opts.problem)?;
     // everything that can be checked without running, before anything is written
     problems::with_problem!(&problem, p => opts.preflight(p.as_ref()))?;
+    if let Some(o) = out {
+        Dirs::staging_of(o)?; // a name too long for its staging directory, before the lock
+    }
     let lock = out.map(|o| RunLock::acquire(o, "--out")).transpose()?;
     execute_held(opts, out, lock.as_ref())
 }
@@ -317,6 +345,7 @@ pub fn resume(
     progress: bool,
     checkpoint_every: Option<f64>,
 ) -> Result<RunRecord> {
+    Dirs::staging_of(dir)?;
     let lock = RunLock::acquire(dir, "--resume")?;
     resume_held(dir, threads, progress, checkpoint_every, &lock)
 }
@@ -373,7 +402,8 @@ fn check_bound(run_dir: &Path, ckpt: &Checkpoint) -> Result<()> {
     if let Ok(rec) = read_record(&run_dir.join("run.json")) {
         ensure!(
             rec.spec == *spec,
-            "{}: its {CHECKPOINT} belongs to another run ({}) than its run.json ({});              --force reruns the run",
+            "{}: its {CHECKPOINT} belongs to another run ({}) than its run.json ({}); \
+             --force reruns the run",
             run_dir.display(),
             describe(spec),
             describe(&rec.spec)
@@ -396,18 +426,52 @@ fn check_bound(run_dir: &Path, ckpt: &Checkpoint) -> Result<()> {
             Ok(_) => continue,
         };
         bail!(
-            "{}: {rel} {why} (deleted, edited or copied in since the checkpoint); the run              cannot be continued from it: --force reruns it",
+            "{}: {rel} {why} (deleted, edited or copied in since the checkpoint); the run \
+             cannot be continued from it: --force reruns it",
             run_dir.display()
         );
     }
     Ok(())
 }
 
-/// File stem shared by a snapshot and its exact curves: output index, then the time at full
-/// precision, so that names are unique and sort in time order.
-fn output_stem(k: usize, t: f64) -> String {
-    format!("{k:04}-t{t}")
+/// What a staging directory without a checkpoint holds, for messages.
+fn stopped_run(staging: &Path) -> String {
+    match read_record(&staging.join("run.json")) {
+        Ok(r) => format!(
+            "the record of a run stopped at once by a second signal ({}, {} snapshot(s) up to \
+             t = {}) and no checkpoint, so it cannot be continued",
+            describe(&r.spec),
+            r.snapshots.len(),
+            r.t_reached
+        ),
+        Err(_) => {
+            let snapshots = fs::read_dir(staging.join("snapshots")).map_or(0, |d| d.count());
+            format!(
+                "{snapshots} snapshot file(s) of a run killed before it wrote a record or a \
+                 checkpoint"
+            )
+        }
+    }
 }
+
+/// File stem shared by a snapshot and its exact curves: output index, then the time at full
+/// precision, so that names are unique and sort in time order. A time whose decimal form is
+/// long (1e-240 has 240 digits) is written with an exponent.
+fn output_stem(k: usize, t: f64) -> String {
+    let plain = t.to_string();
+    if plain.len() <= 24 {
+        format!("{k:04}-t{plain}")
+    } else {
+        format!("{k:04}-t{t:e}")
+    }
+}
+
+/// Most snapshots a run writes (`--outputs`).
+pub const MAX_OUTPUTS: usize = 1000;
+/// Longest `--t-end` as a multiple of the problem's own end time.
+const MAX_T_END_FACTOR: f64 = 1000.0;
+/// Longest file name most file systems take (ext4, XFS, tmpfs: 255 bytes).
+const NAME_MAX: usize = 255;
 
 pub const CHECKPOINT: &str = "checkpoint.bin";
 /// The ParaView files' directory in a run, and their series' name in it.
@@ -428,7 +492,18 @@ impl Dirs {
         let (Some(parent), Some(name)) = (out.parent(), out.file_name()) else {
             bail!("--out {} must name a directory", out.display());
         };
-        let staging = parent.join(format!(".{}.partial", name.to_string_lossy()));
+        let staging = format!(".{}.partial", name.to_string_lossy());
+        if staging.len() > NAME_MAX {
+            bail!(
+                "--out {}: the directory name is {} bytes; the run is staged as {staging:?}, \
+                 which must fit the file system's {NAME_MAX}-byte limit: use a name of at most \
+                 {} bytes",
+                out.display(),
+                name.len(),
+                NAME_MAX - (staging.len() - name.len())
+            );
+        }
+        let staging = parent.join(staging);
         Ok((out, staging))
     }
 
@@ -454,12 +529,19 @@ impl Dirs {
                 };
                 bail!("--out {} is not empty{hint}", out.display());
             }
-            if staging.exists() {
+            if staging.join(CHECKPOINT).is_file() {
                 bail!(
                     "an unfinished run of --out {} is in {}: --resume continues it, --force \
                      discards it",
                     out.display(),
                     staging.display()
+                );
+            }
+            if staging.exists() {
+                bail!(
+                    "{} holds {}: --force discards it",
+                    staging.display(),
+                    stopped_run(&staging)
                 );
             }
         }
@@ -486,8 +568,14 @@ impl Dirs {
             Ok(r) => format!("its run has status '{}'", r.status),
             Err(_) => "it holds no run".into(),
         };
+        let staged = if staging.exists() {
+            format!("; {} holds {}", staging.display(), stopped_run(&staging))
+        } else {
+            String::new()
+        };
         bail!(
-            "--resume {}: nothing to resume ({what}, no {CHECKPOINT})",
+            "--resume {}: nothing to resume ({what}, no {CHECKPOINT}){staged}: --force \
+             reruns it",
             out.display()
         );
     }
@@ -686,6 +774,15 @@ fn run_dim<const D: usize>(
     if opts.paraview && done.paraview.is_none() {
         done.paraview = Some(Vec::new());
     }
+    // what a second signal records if it ends the process at once
+    let live_record = |sim: &dyn Solver<D>, done: &Progress, wall: f64| {
+        let metrics = Default::default();
+        record_of(sim, &spec, done, wall, &start_totals, metrics, None, true)
+    };
+    let live = dirs.as_ref().map(|d| {
+        let rec = live_record(sim.as_ref(), &done, wall);
+        interrupt::Live::begin(d.staging.clone(), d.out.clone(), rec)
+    });
     let mut metrics = Default::default();
     let mut failure = None;
     let mut interrupted = None;
@@ -706,7 +803,11 @@ fn run_dim<const D: usize>(
         });
         let clock = Instant::now();
         sim.save(&mut c)?;
-        let bytes = c.write(&d.staging.join(CHECKPOINT))?;
+        let path = d.staging.join(CHECKPOINT);
+        let bytes = match &live {
+            Some(l) => l.critical(|| c.write(&path)),
+            None => c.write(&path),
+        }?;
         eprintln!(
             "checkpoint at step {} (t = {}): {:.1} MB in {:.3} s",
             sim.steps(),
@@ -808,24 +909,76 @@ fn run_dim<const D: usize>(
             save(sim.as_ref(), &done, wall)?;
             last_checkpoint = Instant::now();
         }
+        if let Some(l) = &live {
+            l.update(live_record(sim.as_ref(), &done, wall));
+        }
     }
     bar.finish_and_clear();
+    let record = record_of(
+        sim.as_ref(),
+        &spec,
+        &done,
+        wall,
+        &start_totals,
+        metrics,
+        failure,
+        interrupted.is_some(),
+    );
+    if let (Some(d), Some(live)) = (&dirs, live) {
+        let swapped = live.finish(|| -> Result<bool> {
+            if interrupted.is_none() {
+                let ckpt = d.staging.join(CHECKPOINT);
+                if ckpt.exists() {
+                    fs::remove_file(&ckpt)
+                        .with_context(|| format!("cannot remove {}", ckpt.display()))?;
+                }
+            }
+            write_json(&d.staging.join("run.json"), &record)?;
+            d.publish(interrupted.is_some())
+        })?;
+        if !swapped {
+            eprintln!(
+                "interrupted: {} keeps its finished run; this one waits in {} (--resume {} \
+                 continues it)",
+                d.out.display(),
+                d.staging.display(),
+                d.out.display()
+            );
+        }
+    }
+    Ok(record)
+}
+
+/// The record of a run as it stands: `done` its progress, `interrupted` whether it stops
+/// here with a checkpoint to continue from.
+#[allow(clippy::too_many_arguments)]
+fn record_of<const D: usize>(
+    sim: &dyn Solver<D>,
+    spec: &RunSpec,
+    done: &Progress,
+    wall: f64,
+    start_totals: &sph::Totals,
+    metrics: problems::Metrics,
+    failure: Option<FailureRecord>,
+    interrupted: bool,
+) -> RunRecord {
     let end_totals = sim.totals();
     let particles = sim.len();
     let threads = sim.threads();
     let cores = cores_used(threads);
     let status = match (&failure, interrupted) {
         (Some(_), _) => "failed",
-        (None, Some(_)) => "interrupted",
-        (None, None) => "ok",
+        (None, true) => "interrupted",
+        (None, false) => "ok",
     };
-    let record = RunRecord {
-        spec,
+    RunRecord {
+        spec: spec.clone(),
         status: status.into(),
         failure,
         metrics,
         series: done
             .series
+            .clone()
             .into_iter()
             .map(|(k, v)| (k, v.into_iter().filter(|p| p.1.is_finite()).collect()))
             .collect(),
@@ -841,7 +994,7 @@ fn run_dim<const D: usize>(
         counters: sim.counters(),
         energy_drift: Some((end_totals.energy - start_totals.energy) / start_totals.energy)
             .filter(|d| d.is_finite()),
-        totals_start: start_totals,
+        totals_start: start_totals.clone(),
         totals_end: Some(end_totals).filter(|t| {
             let v = [
                 t.mass,
@@ -855,10 +1008,11 @@ fn run_dim<const D: usize>(
         crate_version: env!("CARGO_PKG_VERSION").into(),
         git_commit: git_commit(),
         code_version: code_version().into(),
-        snapshots: done.snapshots,
-        exact: done.exact,
+        snapshots: done.snapshots.clone(),
+        exact: done.exact.clone(),
         paraview: done
             .paraview
+            .clone()
             .filter(|s| !s.is_empty())
             .map(|s| {
                 let mut files: Vec<String> = s
@@ -869,30 +1023,9 @@ fn run_dim<const D: usize>(
                 files
             })
             .unwrap_or_default(),
-        checkpoint: interrupted.map(|_| CHECKPOINT.to_string()),
+        checkpoint: interrupted.then(|| CHECKPOINT.to_string()),
         peak_rss_bytes: peak_rss_bytes(),
-    };
-    if let Some(d) = &dirs {
-        if interrupted.is_none() {
-            let ckpt = d.staging.join(CHECKPOINT);
-            if ckpt.exists() {
-                fs::remove_file(&ckpt)
-                    .with_context(|| format!("cannot remove {}", ckpt.display()))?;
-            }
-        }
-        write_json(&d.staging.join("run.json"), &record)?;
-        let swapped = d.publish(interrupted.is_some())?;
-        if !swapped {
-            eprintln!(
-                "interrupted: {} keeps its finished run; this one waits in {} (--resume {} \
-                 continues it)",
-                d.out.display(),
-                d.staging.display(),
-                d.out.display()
-            );
-        }
     }
-    Ok(record)
 }
 
 /// Name the command-line flag, not the configuration field, in a configuration error.

@@ -132,7 +132,8 @@ fn run_of(
         n,
         t_end,
     };
-    run.options(0, true).spec()?;
+    // the resolution, times and memory need, as a run would check them before starting
+    run.options(0, true).check()?;
     Ok(run)
 }
 
@@ -173,6 +174,9 @@ fn validate(file: &BoundsFile) -> Result<()> {
         );
         Ok(())
     };
+    anyhow::ensure!(!file.cases.is_empty(), "the file lists no cases");
+    // bounds by run and metric, so that a run listed twice cannot bound one metric two ways
+    let mut seen: BTreeMap<(String, &str, &str), f64> = BTreeMap::new();
     for c in &file.cases {
         let run = c
             .run()
@@ -185,6 +189,26 @@ fn validate(file: &BoundsFile) -> Result<()> {
         for (k, v) in c.max.iter().chain(&c.min) {
             anyhow::ensure!(v.is_finite(), "{what}: the bound on {k} is not a number");
             known(&c.problem, k, &what)?;
+        }
+        for (k, &hi) in &c.max {
+            // an L1 norm is never negative: a negative upper bound could never be met
+            anyhow::ensure!(
+                !(k.starts_with("l1_") && hi < 0.0),
+                "{what}: max {k} = {hi}, but an L1 norm is never negative"
+            );
+            if let Some(&lo) = c.min.get(k) {
+                anyhow::ensure!(lo <= hi, "{what}: min {k} = {lo} is above max {k} = {hi}");
+            }
+        }
+        for (side, bounds) in [("max", &c.max), ("min", &c.min)] {
+            for (k, &v) in bounds {
+                match seen.insert((run.id(), side, k.as_str()), v) {
+                    Some(old) if old != v => anyhow::bail!(
+                        "{what} is listed twice with different bounds: {side} {k} = {old} and {v}"
+                    ),
+                    _ => {}
+                }
+            }
         }
         anyhow::ensure!(!c.rationale.trim().is_empty(), "{what}: empty rationale");
     }
@@ -251,7 +275,14 @@ impl Claim {
     fn sides(&self) -> Result<(Run, Run)> {
         let me = |n| self.run(&self.scheme, &self.gradient, &self.limiter, n);
         match (self.n_low, self.n_high, self.n, &self.than) {
-            (Some(lo), Some(hi), None, None) => Ok((me(hi)?, me(lo)?)),
+            (Some(lo), Some(hi), None, None) => {
+                anyhow::ensure!(
+                    lo < hi,
+                    "n_low ({lo}) must be below n_high ({hi}): a convergence claim compares a \
+                     finer run with a coarser one"
+                );
+                Ok((me(hi)?, me(lo)?))
+            }
             (None, None, Some(n), Some(t)) => {
                 Ok((me(n)?, self.run(&t.scheme, &t.gradient, &t.limiter, n)?))
             }

@@ -21,7 +21,7 @@ pub mod shard;
 #[cfg(test)]
 mod tests;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::fs;
@@ -253,6 +253,24 @@ pub fn run_cases<'a>(
     interrupt_at_step: Option<u64>,
     what: &str,
 ) -> Result<Ran<'a>> {
+    // every case's size, times and memory need, before anything is run or written
+    let bad: Vec<String> = cases
+        .iter()
+        .filter_map(|c| {
+            c.options(0, false)
+                .check()
+                .err()
+                .map(|e| format!("  {}: {e:#}", c.id()))
+        })
+        .collect();
+    if !bad.is_empty() {
+        bail!(
+            "{} of the {} case(s) cannot run; nothing was run:\n{}",
+            bad.len(),
+            cases.len(),
+            bad.join("\n")
+        );
+    }
     fs::create_dir_all(out)
         .with_context(|| format!("cannot create output directory {}", out.display()))?;
     let total = cases.len();
