@@ -15,7 +15,8 @@ use std::path::{Path, PathBuf};
 static HELD: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
 
 fn held() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
-    HELD.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    HELD.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// Remove the files of every lock this process holds (it is about to exit; the kernel
@@ -110,7 +111,9 @@ impl RunLock {
 
     /// Take the lock of `dir` or say who holds it, as an error that names `what`.
     pub fn acquire(dir: &Path, what: &str) -> Result<Self> {
-        match Self::take(dir)? {
+        let taken =
+            Self::take(dir).with_context(|| format!("cannot write to {what} {}", dir.display()))?;
+        match taken {
             Ok(lock) => Ok(lock),
             Err(holder) => anyhow::bail!(
                 "{what} {} is being written by {holder}: wait for it to end or stop it first \

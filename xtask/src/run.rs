@@ -994,7 +994,7 @@ fn record_of<const D: usize>(
         counters: sim.counters(),
         energy_drift: Some((end_totals.energy - start_totals.energy) / start_totals.energy)
             .filter(|d| d.is_finite()),
-        totals_start: start_totals.clone(),
+        totals_start: *start_totals,
         totals_end: Some(end_totals).filter(|t| {
             let v = [
                 t.mass,

@@ -650,32 +650,30 @@ fn a_case_that_cannot_be_recorded_is_an_error_and_the_matrix_goes_on() {
 fn a_case_locked_by_a_live_process_is_not_run_twice() {
     let d = scratch("matrix-lock");
     fs::create_dir_all(d.join("M")).unwrap();
-    let host = fs::read_to_string("/proc/sys/kernel/hostname").unwrap();
-    // this test process is alive: its lock stands
-    fs::write(
-        d.join("M/.sod-ssph-std-n100.lock"),
-        format!("{} {}\n", std::process::id(), host.trim()),
-    )
-    .unwrap();
-    let o = run(
-        &[
-            "matrix",
-            "--problems",
-            "sod",
-            "--schemes",
-            "ssph",
-            "--gradients",
-            "std",
-            "--n",
-            "100",
-            "--out",
-            "M",
-        ],
+    // this test process holds the case's lock as a running matrix would
+    let lock = fs::File::create(d.join("M/.sod-ssph-std-n100.lock")).unwrap();
+    lock.try_lock().unwrap();
+    fs::write(d.join("M/.sod-ssph-std-n100.lock"), "4242 node7").unwrap();
+    let o = run_line(
+        "matrix --problems sod --schemes ssph --gradients std --n 100 --out M",
         &d,
     );
     assert_eq!(code(&o), 0, "{}", stderr(&o));
-    assert!(stderr(&o).contains("running in process"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("skipped (process 4242 on node7)"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!d.join("M/sod-ssph-std-n100").exists());
+    // a lock file left by a process that is gone (no lock held on it) does not stop the case
+    drop(lock);
+    let o = run_line(
+        "matrix --problems sod --schemes ssph --gradients std --n 100 --out M",
+        &d,
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert_eq!(record(&d.join("M/sod-ssph-std-n100"))["status"], "ok");
+    assert!(!d.join("M/.sod-ssph-std-n100.lock").exists());
 }
 
 fn bounds_file(d: &Path, claim_problem: &str, metric: &str, max: &str) -> PathBuf {
@@ -1237,4 +1235,418 @@ fn a_resume_drops_the_temporary_files_of_a_killed_writer() {
         assert!(!f.exists(), "{} was carried into the run", f.display());
     }
     assert_eq!(last_snapshot(&c), last_snapshot(&d.join("W")));
+}
+
+/// Wait (up to two minutes) until `path` exists.
+fn wait_for(path: &Path) {
+    let clock = Instant::now();
+    while !path.exists() && clock.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(path.exists(), "{} never appeared", path.display());
+}
+
+fn spawn_line(line: &str, cwd: &Path) -> std::process::Child {
+    bin()
+        .args(line.split_whitespace())
+        .current_dir(cwd)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Issue 28, items 1 and 6: a second process on a run directory that another is writing is
+/// refused, `--force` included, and the live run finishes whole.
+#[test]
+fn a_run_directory_being_written_is_refused_even_with_force() {
+    let d = scratch("live-force");
+    let first = spawn_line(
+        "run square --n 32 --scheme gsph --gradient i-ia --outputs 3 --threads 1 --out G",
+        &d,
+    );
+    wait_for(&d.join(".G.partial/snapshots/0000-t0.csv"));
+    let o = run_line("run sod --n 300 --threads 1 --force --out G", &d);
+    assert_refused(&o, "is being written by process");
+    assert!(stderr(&o).contains("--force does not replace a run in progress"));
+    let o = run_line("run sod --n 300 --threads 1 --out G", &d);
+    assert_refused(&o, "is being written by process");
+    let out = first.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let g = d.join("G");
+    assert_eq!(record(&g)["spec"]["problem"], "square");
+    assert_eq!(listed_snapshots(&g), snapshot_files(&g));
+    assert_eq!(listed_snapshots(&g).len(), 4);
+    assert!(!d.join(".G.lock").exists());
+}
+
+/// Issue 28, item 2: two resumes of one interrupted run at once continue it once.
+#[test]
+fn two_resumes_at_once_continue_the_run_once() {
+    let d = scratch("two-resumes");
+    let o = run_line("run sod --n 2000 --outputs 4 --threads 1 --out W", &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let o = run_line(
+        "run sod --n 2000 --outputs 4 --threads 1 --interrupt-at-step 100 --out G",
+        &d,
+    );
+    assert_eq!(code(&o), 130, "{}", stderr(&o));
+    let a = spawn_line("run --resume G --threads 1", &d);
+    let b = spawn_line("run --resume G --threads 1", &d);
+    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    let mut codes = [a.status.code().unwrap(), b.status.code().unwrap()];
+    codes.sort();
+    let text = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&a.stderr),
+        String::from_utf8_lossy(&b.stderr)
+    );
+    assert_eq!(codes, [0, 2], "{text}");
+    // the loser either found the lock held or, later, nothing left to resume
+    assert!(
+        text.contains("is being written by") || text.contains("nothing to resume"),
+        "{text}"
+    );
+    let g = d.join("G");
+    assert_eq!(record(&g)["status"], "ok");
+    assert_eq!(listed_snapshots(&g), snapshot_files(&g));
+    assert_eq!(listed_snapshots(&g).len(), 5);
+    assert_eq!(last_snapshot(&g), last_snapshot(&d.join("W")));
+}
+
+/// Issue 28, items 3 and 4: a checkpoint continues only its own run, beside the files it
+/// wrote; a deleted or edited snapshot is noticed.
+#[test]
+fn a_checkpoint_resumes_only_beside_its_own_run_and_files() {
+    let d = scratch("bound-checkpoint");
+    let interrupted = |problem: &str, out: &str| {
+        let _ = fs::remove_dir_all(d.join(out));
+        let line = format!(
+            "run {problem} --n 400 --outputs 4 --threads 1 --interrupt-at-step 60 --out {out}"
+        );
+        let o = run_line(&line, &d);
+        assert_eq!(code(&o), 130, "{}", stderr(&o));
+    };
+    interrupted("123", "A");
+    // another run's checkpoint beside a run.json
+    interrupted("sod", "B");
+    fs::copy(d.join("A/checkpoint.bin"), d.join("B/checkpoint.bin")).unwrap();
+    assert_refused(&run_line("run --resume B", &d), "belongs to another run");
+    // and without the run.json: the files it lists are not there
+    fs::remove_file(d.join("B/run.json")).unwrap();
+    assert_refused(
+        &run_line("run --resume B", &d),
+        "differs from the file the run wrote",
+    );
+    // a deleted snapshot, an edited one
+    interrupted("sod", "B");
+    let snap = d.join("B").join(&listed_snapshots(&d.join("B"))[1]);
+    let bytes = fs::read(&snap).unwrap();
+    fs::remove_file(&snap).unwrap();
+    assert_refused(&run_line("run --resume B", &d), "is missing");
+    let mut edited = bytes.clone();
+    edited.extend_from_slice(b"0,0,0,0,0,0,0,0,0\n");
+    fs::write(&snap, &edited).unwrap();
+    assert_refused(
+        &run_line("run --resume B", &d),
+        "differs from the file the run wrote",
+    );
+    // restored, it resumes; a stray output file the checkpoint does not list is dropped
+    fs::write(&snap, &bytes).unwrap();
+    fs::write(d.join("B/snapshots/0009-t9.csv"), b"stray").unwrap();
+    let o = run_line("run --resume B", &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let b = d.join("B");
+    assert_eq!(listed_snapshots(&b), snapshot_files(&b));
+    assert_eq!(code(&run_line("measure B", &d)), 0);
+}
+
+/// Issue 28, item 7: a second signal ends the run at once but leaves a record in the staging
+/// directory, says so, and exits 3; resume and a new run say what is there.
+#[test]
+fn a_second_signal_leaves_a_record_and_says_so() {
+    let d = scratch("second-signal");
+    // Sedov 32^3 GSPH: a step takes far longer than the 10 ms between the two signals, so
+    // the second finds the first still waiting for the step to end
+    let mut hard = 0;
+    for _ in 0..3 {
+        let _ = fs::remove_dir_all(d.join("D"));
+        let _ = fs::remove_dir_all(d.join(".D.partial"));
+        let child = spawn_line(
+            "run sedov --n 32 --scheme gsph --outputs 20 --threads 1 --out D",
+            &d,
+        );
+        wait_for(
+            &d.join(".D.partial/snapshots/0000-t0.npz")
+                .with_extension("csv"),
+        );
+        std::thread::sleep(Duration::from_millis(200));
+        for _ in 0..2 {
+            let kill = Command::new("kill")
+                .args(["-INT", &child.id().to_string()])
+                .status()
+                .unwrap();
+            assert!(kill.success());
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let out = child.wait_with_output().unwrap();
+        let e = String::from_utf8_lossy(&out.stderr).into_owned();
+        match out.status.code() {
+            Some(3) => {
+                hard += 1;
+                assert!(e.contains("second signal: stopped"), "{e}");
+                let staged = d.join(".D.partial");
+                let rec = record(&staged);
+                assert_eq!(rec["status"], "interrupted");
+                assert!(rec["checkpoint"].is_null(), "{rec}");
+                assert!(!listed_snapshots(&staged).is_empty());
+                for f in listed_snapshots(&staged) {
+                    assert!(staged.join(&f).is_file(), "{f} listed but missing");
+                }
+                assert!(!d.join(".D.lock").exists());
+                let o = run_line("run --resume D", &d);
+                assert_refused(&o, "stopped at once by a second signal");
+                let o = run_line("run sedov --n 32 --scheme gsph --out D", &d);
+                assert_refused(&o, "--force discards it");
+            }
+            // both signals came within the step's end: a clean checkpoint
+            Some(130) => assert_eq!(record(&d.join("D"))["status"], "interrupted"),
+            c => panic!("exit {c:?}: {e}"),
+        }
+    }
+    assert!(hard > 0, "no second signal was taken as one");
+}
+
+/// Issue 28, item 5: two matrix processes on one directory run each case once.
+#[test]
+fn two_matrix_processes_run_each_case_once() {
+    let d = scratch("two-matrices");
+    let line = "matrix --preset quick --problems sod --jobs 1 --threads 1 --out M";
+    let a = spawn_line(line, &d);
+    std::thread::sleep(Duration::from_millis(100));
+    let b = spawn_line(line, &d);
+    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&a.stderr),
+        String::from_utf8_lossy(&b.stderr)
+    );
+    assert_eq!(a.status.code(), Some(0), "{text}");
+    assert_eq!(b.status.code(), Some(0), "{text}");
+    let mut ran: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains(": ok") || l.contains(": failed"))
+        .filter_map(|l| l.split("] ").nth(1)?.split(':').next())
+        .collect();
+    let all = ran.len();
+    ran.sort();
+    ran.dedup();
+    assert_eq!(all, ran.len(), "a case ran twice:\n{text}");
+    assert_eq!(ran.len(), results_ids(&d.join("M")).len(), "{text}");
+}
+
+/// Issue 28, item 11: the code version is that of the binary's sources, not of the checkout:
+/// a tree whose tracked files differ from its commit (here: an index that lists none) still
+/// resumes the checkpoints and reuses the records made before.
+#[test]
+fn the_code_version_is_the_binarys_not_the_checkouts() {
+    let d = scratch("code-version");
+    let o = run_line(
+        "run sod --n 200 --threads 1 --interrupt-at-step 20 --out C",
+        &d,
+    );
+    assert_eq!(code(&o), 130, "{}", stderr(&o));
+    let line = "matrix --problems sod --schemes ssph --gradients std --n 100 --out M";
+    assert_eq!(code(&run_line(line, &d)), 0);
+    let empty_index = d.join("empty-index");
+    let changed = |line: &str| {
+        bin()
+            .args(line.split_whitespace())
+            .current_dir(&*d)
+            .env("GIT_INDEX_FILE", &empty_index)
+            .output()
+            .unwrap()
+    };
+    let o = changed("run --resume C");
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let rec = record(&d.join("C"));
+    assert_eq!(
+        rec["code_version"].as_str(),
+        Some(env!("SPHBENCH_CODE_VERSION"))
+    );
+    assert!(
+        rec["git_commit"].as_str().unwrap().ends_with("-dirty"),
+        "{rec}"
+    );
+    let o = changed(line);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(stderr(&o).contains("skipped (done)"), "{}", stderr(&o));
+}
+
+/// Issue 28, item 12: every case's size is checked before the first run.
+#[test]
+fn a_matrix_refuses_sizes_its_problems_cannot_take_before_running() {
+    let d = scratch("matrix-sizes");
+    for (line, needle) in [
+        (
+            "--problems sedov --n 4",
+            "sedov-ssph-std-n4: resolution n = 4",
+        ),
+        ("--problems kh --n 30", "a multiple of 4"),
+        ("--problems sod --n 1000000000", "lower --n"),
+    ] {
+        let o = run_line(&format!("matrix --preset quick {line} --out M"), &d);
+        assert_refused(&o, needle);
+        assert!(stderr(&o).contains("nothing was run"));
+        assert!(!d.join("M").exists(), "{line}: wrote before refusing");
+    }
+}
+
+/// Issue 28, item 14: verify --check refuses bounds files that could never be checked.
+#[test]
+fn verify_check_refuses_ranges_that_cannot_hold() {
+    let d = scratch("verify-ranges");
+    let case = |n: u64, problem: &str, max: &str, min: &str| {
+        format!(
+            r#"{{"problem": "{problem}", "scheme": "ssph", "gradient": "std", "n": {n},
+                "quick": true, "max": {max}, "min": {min}, "rationale": "t"}}"#
+        )
+    };
+    let claim = |lo: u64, hi: u64| {
+        format!(
+            r#"{{"problem": "sod", "scheme": "ssph", "gradient": "std", "metric": "l1_rho",
+                "n_low": {lo}, "n_high": {hi}, "max_ratio": 0.8, "quick": true,
+                "rationale": "t"}}"#
+        )
+    };
+    let ok = case(100, "sod", r#"{"l1_rho": 0.1}"#, "{}");
+    for (k, (cases, claims, needle)) in [
+        (
+            format!(
+                "[{}]",
+                case(1_000_000_000, "sod", r#"{"l1_rho": 0.1}"#, "{}")
+            ),
+            String::new(),
+            "lower --n",
+        ),
+        (
+            format!("[{}]", case(4, "sedov", r#"{"l1_rho": 0.1}"#, "{}")),
+            String::new(),
+            "resolution n = 4",
+        ),
+        (
+            format!("[{ok}]"),
+            claim(200, 100),
+            "n_low (200) must be below n_high (100)",
+        ),
+        (
+            format!(
+                "[{}]",
+                case(100, "sod", r#"{"l1_rho": 0.1}"#, r#"{"l1_rho": 0.2}"#)
+            ),
+            String::new(),
+            "is above max",
+        ),
+        (
+            format!("[{}]", case(100, "sod", r#"{"l1_rho": -0.1}"#, "{}")),
+            String::new(),
+            "never negative",
+        ),
+        (
+            format!("[{ok}, {}]", case(100, "sod", r#"{"l1_rho": 0.3}"#, "{}")),
+            String::new(),
+            "listed twice",
+        ),
+        ("[]".to_string(), String::new(), "lists no cases"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let text = format!(r#"{{"about": "t", "cases": {cases}, "claims": [{claims}]}}"#);
+        let p = d.join(format!("b{k}.json"));
+        fs::write(&p, text).unwrap();
+        let o = run(&["verify", "--check", "--bounds", p.to_str().unwrap()], &d);
+        assert_refused(&o, needle);
+    }
+}
+
+/// Issue 28, item 15: outputs, end times and names out of range are refused before any work;
+/// a tiny end time names its snapshot with an exponent.
+#[test]
+fn outputs_end_times_and_names_out_of_range_are_refused() {
+    let d = scratch("ranges");
+    assert_refused(
+        &run_line("run sod --outputs 100000 --out O", &d),
+        "--outputs 100000 is more than 1000",
+    );
+    assert_refused(
+        &run_line("run sod --t-end 1e300 --out O", &d),
+        "--t-end 1e300 is more than 1000 times",
+    );
+    let long = "a".repeat(250);
+    assert_refused(
+        &run_line(&format!("run sod --out {long}"), &d),
+        "use a name of at most 246 bytes",
+    );
+    assert!(!d.join("O").exists());
+    assert_eq!(
+        fs::read_dir(&*d).unwrap().count(),
+        0,
+        "wrote before refusing"
+    );
+    let o = run_line("run sod --n 100 --t-end 1e-240 --out T", &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert_eq!(
+        listed_snapshots(&d.join("T")),
+        ["snapshots/0000-t0.csv", "snapshots/0001-t1e-240.csv"]
+    );
+}
+
+/// Issue 28, item 17: measure checks each snapshot's particle count against the record, and
+/// the series values recorded at its time.
+#[test]
+fn measure_notices_a_missing_particle_and_a_changed_series() {
+    let d = scratch("measure-count");
+    let o = run_line("run sod --n 200 --threads 1 --out S", &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert_eq!(code(&run_line("measure S", &d)), 0);
+    // the leftmost particle, far outside the region the metrics measure
+    let end = d
+        .join("S")
+        .join(listed_snapshots(&d.join("S")).last().unwrap());
+    let text = fs::read_to_string(&end).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines.remove(1);
+    fs::write(&end, lines.join("\n") + "\n").unwrap();
+    let o = run_line("measure S", &d);
+    assert_eq!(code(&o), 1, "{}", stdout(&o));
+    assert!(
+        stdout(&o).contains("224 particles, the record says 225"),
+        "{}",
+        stdout(&o)
+    );
+    // a recorded series value changed by hand
+    let o = run_line("run kh --n 32 --outputs 2 --threads 1 --out K", &d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let path = d.join("K/run.json");
+    let mut rec = record(&d.join("K"));
+    let series = rec["series"].as_object_mut().unwrap();
+    let (name, points) = series.iter_mut().next().unwrap();
+    let name = name.clone();
+    // its value at the end, where there is a snapshot to recompute it from
+    let last = points.as_array_mut().unwrap().last_mut().unwrap();
+    last[1] = serde_json::json!(last[1].as_f64().unwrap() * 1.5 + 1.0);
+    fs::write(&path, serde_json::to_string_pretty(&rec).unwrap()).unwrap();
+    let o = run_line("measure K", &d);
+    assert_eq!(code(&o), 1, "{}", stdout(&o));
+    assert!(
+        stdout(&o).contains(&format!("series {name}")),
+        "{}",
+        stdout(&o)
+    );
 }
