@@ -28,7 +28,9 @@ pub struct Progress {
     pub paraview: Option<Vec<(f64, String)>>,
     pub series: BTreeMap<String, Vec<(f64, f64)>>,
     /// [`hash`] of every file written so far (snapshots, exact curves, ParaView files), by
-    /// path in the run directory: a resume refuses a run whose files are not these.
+    /// path in the run directory: a resume refuses a run whose files are not these. (Default:
+    /// so that a checkpoint of an older version is refused for its version, not its header.)
+    #[serde(default)]
     pub files: BTreeMap<String, u64>,
     /// Solver wall seconds so far.
     pub wall_seconds: f64,

@@ -304,6 +304,7 @@ pub fn execute_held(
     _lock: Option<&RunLock>,
 ) -> Result<RunRecord> {
     let problem = problems::lookup(&opts.problem)?;
+    // again for callers that took the lock themselves (a matrix case)
     problems::with_problem!(&problem, p => opts.preflight(p.as_ref()))?;
     let dirs = out.map(|o| Dirs::fresh(o, opts.force)).transpose()?;
     let staging = dirs.as_ref().map(|d| d.staging.clone());

@@ -48,7 +48,8 @@ use shard::{Shard, parse_shard, shard_from};
 ///
 /// Cases run in order and finished ones are skipped, so an interrupted matrix continues where it
 /// stopped. Exit status: 0 when every case ran (finished or failed numerically), 1 when any case
-/// could not run (recorded in OUT/<id>/error.txt and retried next time), 2 for bad arguments.
+/// could not run (recorded in OUT/<id>/error.txt and retried next time), 2 for bad arguments,
+/// 3 after a second signal, 128 + signal after a first one.
 #[derive(Args, Debug, Clone)]
 #[command(after_help = "\
 Each case runs in OUT/<problem>-<scheme>-<gradient>[-<limiter>]-n<N>[-t<T>]/ and is skipped when its
@@ -57,7 +58,9 @@ not implement) is recorded in its error.txt and retried next time. Results of th
 go to OUT/results.csv and OUT/results.json.
 
 Exit status: 0 when every case ran (ok or failed numerically), 1 when any case errored, 2 for bad
-arguments.")]
+arguments or a case size that cannot run (nothing is run then), 3 when a second signal ended it
+at once (each case in flight recorded in its staging directory), 128 + signal when a signal
+stopped it with the cases in flight checkpointed.")]
 pub struct MatrixArgs {
     #[command(flatten)]
     pub select: Selection,
