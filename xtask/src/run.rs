@@ -383,17 +383,21 @@ fn hash_file(path: &Path) -> Result<u64> {
     Ok(checkpoint::hash(&bytes))
 }
 
-/// A short name of a run for messages.
-fn describe(spec: &RunSpec) -> String {
+/// A run's problem, method and size (the progress bar's prefix).
+fn label(spec: &RunSpec) -> String {
     let gradient = Some(&spec.gradient).filter(|g| *g != NOT_APPLICABLE);
     format!(
-        "{} {}{} n={} to t = {}",
+        "{} {}{} n={}",
         spec.problem,
         spec.scheme,
         gradient.map(|g| format!(" {g}")).unwrap_or_default(),
-        spec.n,
-        spec.t_end
+        spec.n
     )
+}
+
+/// A short name of a run for messages: its label and end time.
+fn describe(spec: &RunSpec) -> String {
+    format!("{} to t = {}", label(spec), spec.t_end)
 }
 
 /// A checkpoint continues only the run it was written by: the run record beside it (if any)
@@ -1057,13 +1061,6 @@ fn progress_bar(show: bool, spec: &RunSpec) -> ProgressBar {
             .expect("static template")
             .progress_chars("=> "),
     );
-    let gradient = Some(&spec.gradient).filter(|g| *g != NOT_APPLICABLE);
-    bar.set_prefix(format!(
-        "{} {}{} n={}",
-        spec.problem,
-        spec.scheme,
-        gradient.map(|g| format!(" {g}")).unwrap_or_default(),
-        spec.n
-    ));
+    bar.set_prefix(label(spec));
     bar
 }
