@@ -34,6 +34,32 @@ pub struct Progress {
     pub files: BTreeMap<String, u64>,
     /// Solver wall seconds so far.
     pub wall_seconds: f64,
+    /// Where the run was made: one entry per process that ran part of it (the first run,
+    /// then each resume), so a record continued on another machine says so.
+    #[serde(default)]
+    pub segments: Vec<Segment>,
+}
+
+/// One process's share of a run: the machine and threads it ran on, and the step it began at.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Segment {
+    pub host: String,
+    /// Logical cores the machine offered the process (`available_parallelism`).
+    pub machine_cores: usize,
+    pub threads: usize,
+    pub from_step: u64,
+}
+
+impl Segment {
+    /// This process, running with `threads` pool threads from step `from_step`.
+    pub fn here(threads: usize, from_step: u64) -> Self {
+        Segment {
+            host: crate::lock::host(),
+            machine_cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            threads,
+            from_step,
+        }
+    }
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

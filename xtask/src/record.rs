@@ -100,6 +100,11 @@ pub struct RunRecord {
     /// records written before it was recorded.
     #[serde(default)]
     pub code_version: String,
+    /// Where the run was made: host, the machine's cores, threads and first step of each
+    /// process that ran part of it (one entry, or one more per resume). Empty in records
+    /// written before it was recorded.
+    #[serde(default)]
+    pub made_on: Vec<crate::checkpoint::Segment>,
     /// Snapshot paths relative to the run directory, in time order.
     pub snapshots: Vec<String>,
     /// Exact curves at the snapshot times (same file names under exact/), where the problem

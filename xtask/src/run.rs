@@ -776,6 +776,8 @@ fn run_dim<const D: usize>(
         done = c.header.progress;
         wall = done.wall_seconds;
     }
+    done.segments
+        .push(checkpoint::Segment::here(sim.threads(), sim.steps()));
     if opts.paraview && done.paraview.is_none() {
         done.paraview = Some(Vec::new());
     }
@@ -1013,6 +1015,7 @@ fn record_of<const D: usize>(
         crate_version: env!("CARGO_PKG_VERSION").into(),
         git_commit: git_commit(),
         code_version: code_version().into(),
+        made_on: done.segments.clone(),
         snapshots: done.snapshots.clone(),
         exact: done.exact.clone(),
         paraview: done

@@ -472,6 +472,7 @@ pub fn verify(
     let exec = Execution {
         jobs,
         threads: None,
+        checkpoint_every: None,
     };
     let ran = matrix::run_cases(&refs, &dir, &exec, false, None, "verify")?;
     if let Some(sig) = crate::interrupt::requested() {

@@ -91,6 +91,10 @@ pub struct Execution {
     /// Threads per run (0 = all cores). Default: 0 with --jobs 1, else 1.
     #[arg(long, allow_negative_numbers = true, value_parser = crate::args::count)]
     pub threads: Option<usize>,
+    /// Also checkpoint each case every MINUTES of wall time, so that a case killed without a
+    /// signal (a machine or session ending) resumes from its last checkpoint next time.
+    #[arg(long, value_name = "MINUTES", allow_negative_numbers = true, value_parser = crate::args::positive)]
+    pub checkpoint_every: Option<f64>,
 }
 
 /// Which cases: a preset, narrowed by the options.
@@ -148,6 +152,7 @@ fn run_case(
     case: &Case,
     dir: &Path,
     threads: usize,
+    checkpoint_every: Option<f64>,
     interrupt_at_step: Option<u64>,
     lock: &RunLock,
 ) -> Result<String, String> {
@@ -155,11 +160,12 @@ fn run_case(
     let resume = resumable(dir, case);
     let result = catch_unwind(AssertUnwindSafe(|| {
         if resume {
-            run::resume_held(dir, threads, false, None, lock)
+            run::resume_held(dir, threads, false, checkpoint_every, lock)
         } else {
             let opts = RunOptions {
                 force: true,
                 interrupt_at_step,
+                checkpoint_every,
                 ..case.options(threads, false)
             };
             execute_held(&opts, Some(dir), Some(lock))
@@ -351,7 +357,14 @@ pub fn run_cases<'a>(
                 }
             };
             flying(&id, true);
-            let result = run_case(case, &dir, threads, interrupt_at_step, &lock);
+            let result = run_case(
+                case,
+                &dir,
+                threads,
+                exec.checkpoint_every,
+                interrupt_at_step,
+                &lock,
+            );
             flying(&id, false);
             match result {
                 Ok(text) => report(&id, &text),

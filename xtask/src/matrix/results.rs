@@ -161,7 +161,7 @@ pub fn collect(args: CollectArgs) -> Result<ExitCode> {
 }
 
 /// The fixed leading columns of results.csv; metric columns follow, sorted by name.
-pub const FIXED_COLUMNS: [&str; 18] = [
+pub const FIXED_COLUMNS: [&str; 21] = [
     "id",
     "problem",
     "scheme",
@@ -172,6 +172,9 @@ pub const FIXED_COLUMNS: [&str; 18] = [
     "current",
     "git_commit",
     "code_version",
+    "hosts",
+    "machine_cores",
+    "threads",
     "particles",
     "status",
     "failure_t",
@@ -215,6 +218,12 @@ pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
                         if r.current { "yes" } else { "no" }.to_string(),
                         rec.git_commit.clone(),
                         rec.code_version.clone(),
+                        hosts(rec),
+                        rec.made_on
+                            .last()
+                            .map(|s| s.machine_cores.to_string())
+                            .unwrap_or_default(),
+                        rec.threads.to_string(),
                         rec.particles.to_string(),
                         rec.status.clone(),
                         f.map(|f| f.t.to_string()).unwrap_or_default(),
@@ -228,7 +237,10 @@ pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
                 Outcome::Error(msg) => {
                     row.push(c.t_end.map(|t| t.to_string()).unwrap_or_default());
                     row.extend(
-                        ["yes", "", "", "", "error", "", "", msg, "", "", ""].map(String::from),
+                        [
+                            "yes", "", "", "", "", "", "", "error", "", "", msg, "", "", "",
+                        ]
+                        .map(String::from),
                     );
                 }
             }
@@ -241,6 +253,18 @@ pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
         })
         .collect();
     (header, cells)
+}
+
+/// The machines a run was made on, in the order they ran it, each once ("a+b" for a run
+/// continued on a second host); empty for records that predate `made_on`.
+fn hosts(rec: &RunRecord) -> String {
+    let mut seen: Vec<&str> = Vec::new();
+    for s in &rec.made_on {
+        if seen.last() != Some(&s.host.as_str()) {
+            seen.push(&s.host);
+        }
+    }
+    seen.join("+")
 }
 
 pub(super) fn results_csv(rows: &[Row]) -> Result<Vec<u8>> {

@@ -52,6 +52,7 @@ fn record(c: &Case, metrics: &[(&str, f64)], failure: Option<FailureRecord>) -> 
         crate_version: "0.1.0".into(),
         git_commit: "c".into(),
         code_version: code_version().into(),
+        made_on: vec![crate::checkpoint::Segment::here(1, 0)],
         snapshots: vec![],
         exact: vec![],
         paraview: vec![],
