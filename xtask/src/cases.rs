@@ -443,23 +443,24 @@ mod tests {
                 let e = p.entries.iter().find(|e| e.problem == problem.name());
                 let e = e.unwrap_or_else(|| panic!("{name} lacks {}", problem.name()));
                 // the standard preset holds the sizes a single run defaults to, but for the
-                // blob: its default (n = 4) costs hours per case here
-                if name == "standard" && problem.name() != "blob" {
+                // blob's mesh: its default (n = 10, 3 million cells) costs hours here
+                if name == "standard" {
                     assert!(e.n.contains(&problem.default_n()), "{}", problem.name());
                     assert!(
-                        e.mesh.contains(&problem.default_mesh_n()),
+                        problem.name() == "blob" || e.mesh.contains(&problem.default_mesh_n()),
                         "{}",
                         problem.name()
                     );
                 }
             }
         }
-        // the study's sizes in the paper preset: Gresho 128^2, KH 512 (196,608 particles),
-        // Sedov 64^3, blob n = 8, the mesh KH 4096^2 and blob 200 x 200 x 600
+        // the study's sizes in the paper preset: Gresho 128^2, KH 512 (196,608 particles)
+        // with its low mesh 440^2 (its 4096^2 is a cluster run: reports/paper/README.md),
+        // Sedov 64^3, blob n = 8 and the blob's 200 x 200 x 600 mesh
         let paper = Preset::load("paper").unwrap();
         let entry = |p: &str| paper.entries.iter().find(|e| e.problem == p).unwrap();
         assert!(entry("gresho").n.contains(&128));
-        assert!(entry("kh").n.contains(&512) && entry("kh").mesh.contains(&4096));
+        assert!(entry("kh").n.contains(&512) && entry("kh").mesh.contains(&440));
         assert!(entry("sedov").n.contains(&64));
         assert!(entry("blob").n.contains(&8) && entry("blob").mesh.contains(&20));
     }

@@ -3,7 +3,11 @@
 //! Each figure reads the runs it needs from the `--runs` directories (what `cargo xtask
 //! matrix --out DIR` wrote: one directory per case with run.json, snapshots/, exact/) and
 //! the committed references (`reference/mesh/*.json`, `reference/verify.json`); a figure
-//! whose runs are absent is skipped with a note. Text uses the bundled DejaVu Sans.
+//! whose runs are absent is skipped with a note. With `--preset`, each figure also names in
+//! a strip under it the preset's runs of its problem that are not (yet) in `--runs`, and a
+//! figure none of whose runs exist is drawn as that list alone. A strip also names the
+//! machines when a figure's runs were made on more than one. Text uses the bundled DejaVu
+//! Sans.
 
 mod canvas;
 mod colour;
@@ -25,6 +29,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use crate::cases::{self, Case, Filter, Preset};
 use crate::record::workspace_root;
 use data::Runs;
 
@@ -41,6 +46,11 @@ pub struct FiguresArgs {
     /// Only these figures (names below; `pareto` and `convergence` stand for all of theirs).
     #[arg(long, value_name = "NAME", num_args = 1.., value_delimiter = ',')]
     pub only: Option<Vec<String>>,
+    /// The preset the runs were made for (quick, standard, paper or a TOML file): each figure
+    /// then lists the preset's runs of its problem that are missing from --runs, and a figure
+    /// with none of its runs is drawn as that list instead of being skipped.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub preset: Option<String>,
 }
 
 const FIGURE_HELP: &str = "\
@@ -67,6 +77,80 @@ of runs, 1 when a figure failed, 2 for bad input (a missing directory, no readab
 pub struct Ctx {
     pub runs: Runs,
     pub out: PathBuf,
+    /// Lines under the figure being made (see [`footnotes`]).
+    pub footer: Vec<String>,
+}
+
+impl Ctx {
+    /// Write a figure as `out/name.png` and `.svg`, with the current footer under it.
+    pub fn render(&self, fig: &impl canvas::Figure, name: &str) -> Result<Vec<PathBuf>> {
+        let noted = canvas::Footnoted {
+            fig,
+            lines: &self.footer,
+        };
+        canvas::render(&noted, &self.out, name)
+    }
+}
+
+/// Characters per footnote line: the narrowest figures are about 900 pixels wide.
+const FOOT_WIDTH: usize = 120;
+
+/// What a figure of `problem` (None: every problem) says under it: the `expected` cases that
+/// `runs` lacks (interrupted runs are not read, so they count as missing), and the machines
+/// its runs were made on when there were several.
+pub fn footnotes(
+    runs: &Runs,
+    expected: &[Case],
+    problem: Option<&str>,
+    preset: &str,
+) -> Vec<String> {
+    let of = |p: &str| problem.is_none_or(|q| q == p);
+    let have: std::collections::BTreeSet<String> = runs
+        .runs
+        .iter()
+        .filter(|r| of(r.problem()))
+        .filter_map(|r| Case::from_spec(&r.rec.spec).map(|c| c.id()))
+        .collect();
+    let missing: Vec<String> = expected
+        .iter()
+        .filter(|c| of(&c.problem) && !have.contains(&c.id()))
+        .map(|c| c.id())
+        .collect();
+    let mut lines = Vec::new();
+    if !missing.is_empty() {
+        lines.extend(canvas::wrap(
+            &format!(
+                "Not in these runs ({} of the {preset} preset's {} runs of this figure's \
+                 problem): {}",
+                missing.len(),
+                expected.iter().filter(|c| of(&c.problem)).count(),
+                missing.join(", ")
+            ),
+            FOOT_WIDTH,
+        ));
+    }
+    let mut hosts: std::collections::BTreeMap<String, (usize, usize)> = Default::default();
+    for r in runs.runs.iter().filter(|r| of(r.problem())) {
+        for s in &r.rec.made_on {
+            let e = hosts.entry(s.host.clone()).or_insert((s.machine_cores, 0));
+            e.1 += 1;
+        }
+    }
+    if hosts.len() > 1 {
+        let list: Vec<String> = hosts
+            .iter()
+            .map(|(h, (cores, k))| format!("{h} ({cores} cores, {k} run segments)"))
+            .collect();
+        lines.extend(canvas::wrap(
+            &format!(
+                "Runs made on {} machines (wall times compare only within one): {}",
+                hosts.len(),
+                list.join(", ")
+            ),
+            FOOT_WIDTH,
+        ));
+    }
+    lines
 }
 
 /// A figure's outcome.
@@ -83,40 +167,50 @@ impl Made {
 
 type Make = fn(&Ctx) -> Result<Made>;
 
-/// A figure's name and its maker.
-type Named = (String, Box<dyn Fn(&Ctx) -> Result<Made>>);
+/// A figure's name, the problem it shows (None: every problem) and its maker.
+type Named = (String, Option<String>, Box<dyn Fn(&Ctx) -> Result<Made>>);
 
-/// The single figures, in the order they are made.
-fn singles() -> Vec<(&'static str, Make)> {
+/// The single figures, in the order they are made, with the problem each shows (None: all).
+fn singles() -> Vec<(&'static str, Option<&'static str>, Make)> {
     vec![
-        ("shocktube-123", tubes::shocktube_123 as Make),
-        ("sod-limiters", tubes::sod_limiters),
-        ("gresho-vphi", gresho::gresho_vphi),
-        ("square-maps", maps::square_maps),
-        ("kh-maps", maps::kh_maps),
-        ("kh-mode", series::kh_mode),
-        ("sedov-profiles", sedov::sedov_profiles),
-        ("blob-fraction", series::blob_fraction),
-        ("blob-slices", maps::blob_slices),
-        ("stability-map", stability::stability_map),
+        ("shocktube-123", Some("123"), tubes::shocktube_123 as Make),
+        ("sod-limiters", Some("sod"), tubes::sod_limiters),
+        ("gresho-vphi", Some("gresho"), gresho::gresho_vphi),
+        ("square-maps", Some("square"), maps::square_maps),
+        ("kh-maps", Some("kh"), maps::kh_maps),
+        ("kh-mode", Some("kh"), series::kh_mode),
+        ("sedov-profiles", Some("sedov"), sedov::sedov_profiles),
+        ("blob-fraction", Some("blob"), series::blob_fraction),
+        ("blob-slices", Some("blob"), maps::blob_slices),
+        ("stability-map", None, stability::stability_map),
     ]
 }
 
-/// Every figure name for these runs, in order, with its maker.
-fn figures(ctx: &Ctx) -> Vec<Named> {
+/// Every figure for these runs (and the preset's problems), in order: name, problem, maker.
+fn figures(ctx: &Ctx, expected: &[Case]) -> Vec<Named> {
     let mut v: Vec<Named> = Vec::new();
-    for (name, f) in singles() {
-        v.push((name.to_string(), Box::new(f)));
+    for (name, p, f) in singles() {
+        v.push((name.to_string(), p.map(String::from), Box::new(f)));
     }
     for p in CONVERGENCE {
         v.push((
             format!("convergence-{p}"),
+            Some(p.to_string()),
             Box::new(move |c: &Ctx| gresho::convergence(c, p)),
         ));
     }
-    for p in ctx.runs.problems() {
+    let mut problems = ctx.runs.problems();
+    for c in expected {
+        if !problems.contains(&c.problem) {
+            problems.push(c.problem.clone());
+        }
+    }
+    problems.sort_by_key(|p| problems::names().iter().position(|q| q == p));
+    for p in problems {
+        let q = p.clone();
         v.push((
             format!("pareto-{p}"),
+            Some(q),
             Box::new(move |c: &Ctx| pareto::pareto(c, &p)),
         ));
     }
@@ -179,15 +273,39 @@ pub fn figures_cmd(args: FiguresArgs) -> Result<ExitCode> {
             .join(", "),
         out.display()
     );
-    let ctx = Ctx { runs, out };
+    let (preset_name, expected) = match &args.preset {
+        Some(p) => {
+            let preset = Preset::load(p)?;
+            let cases = cases::select(&preset, &Filter::default())?;
+            (preset.name.clone(), cases)
+        }
+        None => (String::new(), Vec::new()),
+    };
+    let mut ctx = Ctx {
+        runs,
+        out,
+        footer: Vec::new(),
+    };
     let mut failed = 0;
     let mut wrote = 0;
-    for (name, make) in figures(&ctx) {
+    for (name, problem, make) in figures(&ctx, &expected) {
         if !selected(&name, &args.only) {
             continue;
         }
         let t = Instant::now();
-        match make(&ctx) {
+        ctx.footer = footnotes(&ctx.runs, &expected, problem.as_deref(), &preset_name);
+        let made = match make(&ctx) {
+            // a figure the preset asks for but whose runs are all missing: say so in its place
+            Ok(Made::Skipped(why)) if !ctx.footer.is_empty() && !expected.is_empty() => {
+                let stand_in = canvas::Placeholder {
+                    title: format!("{name}: not drawn ({why})"),
+                    width: 1000,
+                };
+                ctx.render(&stand_in, &name).map(Made::Files)
+            }
+            other => other,
+        };
+        match made {
             Ok(Made::Files(files)) => {
                 wrote += 1;
                 let list: Vec<String> = files

@@ -137,6 +137,37 @@ fn figures_from_a_tiny_runs_directory() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert_eq!(names.len(), 2, "{names:?}");
+
+    // --preset: the preset's runs that are missing are named under the figure, and a figure
+    // with none of its runs is drawn as that list
+    let preset = root.join("mine.toml");
+    fs::write(
+        &preset,
+        "description = 'two problems'\n\
+         [[problem]]\nname = 'sod'\nn = [60]\n\
+         combinations = ['gsph-i-ia-van-leer', 'gsph-i-ia-superbee']\nmesh = []\n\
+         [[problem]]\nname = 'kh'\nn = [64]\ncombinations = ['ssph-std']\nmesh = []\n",
+    )
+    .unwrap();
+    let noted = root.join("noted");
+    let o = bin()
+        .args(["figures", "--only", "sod-limiters,kh-mode", "--preset"])
+        .arg(&preset)
+        .arg("--runs")
+        .arg(&runs)
+        .arg("--out")
+        .arg(&noted)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let svg = fs::read_to_string(noted.join("sod-limiters.svg")).unwrap();
+    assert!(svg.contains("sod-gsph-i-ia-superbee-n60"), "{svg}");
+    assert!(!svg.contains("sod-gsph-i-ia-van-leer-n60"), "{svg}");
+    let svg = fs::read_to_string(noted.join("kh-mode.svg")).unwrap();
+    assert!(
+        svg.contains("kh-ssph-std-n64") && svg.contains("not drawn"),
+        "{svg}"
+    );
 }
 
 #[test]

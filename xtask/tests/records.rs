@@ -286,6 +286,23 @@ fn sigint_and_sigterm_leave_an_interrupted_record_that_resumes_bit_for_bit() {
             "{signal}"
         );
         assert_eq!(record(&dir)["steps"], record(&d.join("whole"))["steps"]);
+        // each process that ran part of it is named, with the step it started from
+        let made_on = record(&dir)["made_on"].as_array().unwrap().clone();
+        assert_eq!(made_on.len(), 2, "{signal}: {made_on:?}");
+        assert_eq!(made_on[0]["from_step"], 0);
+        assert_eq!(made_on[1]["from_step"].as_u64(), Some(step), "{signal}");
+        assert_eq!(made_on[1]["threads"], 2);
+        assert!(made_on.iter().all(|s| {
+            s["host"].as_str().is_some_and(|h| !h.is_empty())
+                && s["machine_cores"].as_u64().is_some_and(|c| c >= 1)
+        }));
+        assert_eq!(
+            record(&d.join("whole"))["made_on"]
+                .as_array()
+                .unwrap()
+                .len(),
+            1
+        );
     }
 }
 
@@ -594,6 +611,25 @@ fn an_interrupted_matrix_case_resumes_from_its_checkpoint() {
     let o = run(&m, &d);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     assert!(stderr(&o).contains("(resumed)"), "{}", stderr(&o));
+    // results.csv says where the case was made: the resumed case has two segments on this
+    // host, and the row names the host once
+    let rec = record(&case);
+    let segments = rec["made_on"].as_array().unwrap();
+    assert_eq!(segments.len(), 2, "{segments:?}");
+    assert!(segments[1]["from_step"].as_u64().is_some_and(|s| s > 0));
+    let host = segments[0]["host"].as_str().unwrap().to_string();
+    let table = fs::read_to_string(d.join("M/results.csv")).unwrap();
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    assert_eq!(at("hosts"), at("code_version") + 1);
+    let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(row[at("hosts")], host);
+    assert_eq!(
+        row[at("machine_cores")],
+        segments[1]["machine_cores"].to_string()
+    );
+    assert_eq!(row[at("threads")], segments[1]["threads"].to_string());
     let o = run(
         &[
             "run",

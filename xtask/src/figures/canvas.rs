@@ -121,6 +121,85 @@ pub trait Figure {
     ) -> Result<()>;
 }
 
+/// Lines of text in a strip under a figure (what the figure could not show: runs not yet
+/// made, the machines its runs came from).
+pub struct Footnoted<'a, F: Figure> {
+    pub fig: &'a F,
+    pub lines: &'a [String],
+}
+
+/// The height of one footnote line, in pixels.
+const FOOT_LINE: u32 = 18;
+
+impl<F: Figure> Figure for Footnoted<'_, F> {
+    fn size(&self) -> (u32, u32) {
+        let (w, h) = self.fig.size();
+        if self.lines.is_empty() {
+            return (w, h);
+        }
+        (w, h + 12 + FOOT_LINE * self.lines.len() as u32)
+    }
+
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        rasters: &mut Vec<Raster>,
+    ) -> Result<()> {
+        let (_, h) = self.fig.size();
+        let (top, foot) = root.split_vertically(h);
+        self.fig.draw(&top, rasters)?;
+        for (k, line) in self.lines.iter().enumerate() {
+            let y = 6 + FOOT_LINE as i32 * k as i32;
+            foot.draw_text(
+                line,
+                &font(13.0).pos(Pos::new(HPos::Left, VPos::Top)),
+                (10, y),
+            )
+            .drawn()?;
+        }
+        Ok(())
+    }
+}
+
+/// A figure that stands in for one whose runs are all missing: its title and a list.
+pub struct Placeholder {
+    pub title: String,
+    pub width: u32,
+}
+
+impl Figure for Placeholder {
+    fn size(&self) -> (u32, u32) {
+        (self.width, 60)
+    }
+
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        _: &mut Vec<Raster>,
+    ) -> Result<()> {
+        titled(root, &self.title).map(|_| ())
+    }
+}
+
+/// `text` broken at spaces into lines of at most `width` characters.
+pub fn wrap(text: &str, width: usize) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    let mut cur = String::new();
+    for word in text.split(' ') {
+        if !cur.is_empty() && cur.chars().count() + 1 + word.chars().count() > width {
+            lines.push(std::mem::take(&mut cur));
+            cur.push_str("    ");
+        } else if !cur.is_empty() && !cur.trim().is_empty() {
+            cur.push(' ');
+        }
+        cur.push_str(word);
+    }
+    if !cur.trim().is_empty() {
+        lines.push(cur);
+    }
+    lines
+}
+
 /// Write `dir/name.png` and `dir/name.svg` (each atomically); returns the files.
 pub fn render(fig: &impl Figure, dir: &Path, name: &str) -> Result<Vec<PathBuf>> {
     register_font()?;
@@ -788,6 +867,17 @@ pub fn titled<DB: DrawingBackend>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn wrap_keeps_words_and_width() {
+        let text = "not in these runs: kh gsph-i-ia-minmod n=512, kh fvm n=2048";
+        let lines = wrap(text, 30);
+        assert!(lines.iter().all(|l| l.chars().count() <= 30), "{lines:?}");
+        let back: Vec<&str> = lines.iter().flat_map(|l| l.split_whitespace()).collect();
+        assert_eq!(back, text.split(' ').collect::<Vec<_>>());
+        assert!(lines[1].starts_with("    "));
+        assert_eq!(wrap("", 10), Vec::<String>::new());
+    }
 
     #[test]
     fn ticks_are_short() {

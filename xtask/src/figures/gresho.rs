@@ -3,7 +3,7 @@
 use anyhow::{Context, Result};
 use std::collections::BTreeSet;
 
-use super::canvas::{self, Axis, Entry};
+use super::canvas::{Axis, Entry};
 use super::colour;
 use super::data::Run;
 use super::field::binned_means;
@@ -129,7 +129,7 @@ pub fn gresho_vphi(ctx: &Ctx) -> Result<Made> {
         plots,
         side: None,
     };
-    Ok(Made::Files(canvas::render(&fig, &ctx.out, "gresho-vphi")?))
+    Ok(Made::Files(ctx.render(&fig, "gresho-vphi")?))
 }
 
 pub fn convergence(ctx: &Ctx, problem: &str) -> Result<Made> {
@@ -220,9 +220,7 @@ pub fn convergence(ctx: &Ctx, problem: &str) -> Result<Made> {
         plots,
         side: Some((360, side)),
     };
-    Ok(Made::Files(canvas::render(
-        &fig,
-        &ctx.out,
-        &format!("convergence-{problem}"),
-    )?))
+    Ok(Made::Files(
+        ctx.render(&fig, &format!("convergence-{problem}"))?,
+    ))
 }

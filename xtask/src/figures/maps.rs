@@ -159,6 +159,14 @@ fn range(panels: &[MapPanel], tail: f64) -> (f64, f64) {
     }
 }
 
+/// Whether the plane at `at` cuts the cell of centre `c` and size `h`. A plane on a face
+/// (the blob's x = 5 on an even mesh) belongs to the cell above it: the shift by a
+/// millionth of a cell keeps the rounding of `c +- h/2` from leaving it in neither.
+fn in_layer(c: f64, h: f64, at: f64) -> bool {
+    let at = at + 1e-6 * h;
+    c - 0.5 * h <= at && at < c + 0.5 * h
+}
+
 fn empty(nx: usize, ny: usize, x: (f64, f64), y: (f64, f64)) -> Grid {
     let mut g = Grid::new(nx, ny, x, y);
     g.map(|_| f64::NAN);
@@ -215,7 +223,7 @@ pub fn square_maps(ctx: &Ctx) -> Result<Made> {
         ylabel: "y (code units)".into(),
         bar: (lo, hi, "rho (code units)".into()),
     };
-    Ok(Made::Files(canvas::render(&fig, &ctx.out, "square-maps")?))
+    Ok(Made::Files(ctx.render(&fig, "square-maps")?))
 }
 
 pub fn kh_maps(ctx: &Ctx) -> Result<Made> {
@@ -281,7 +289,7 @@ pub fn kh_maps(ctx: &Ctx) -> Result<Made> {
         ylabel: "y (code units)".into(),
         bar: (lo, hi, "rho (code units)".into()),
     };
-    Ok(Made::Files(canvas::render(&fig, &ctx.out, "kh-maps")?))
+    Ok(Made::Files(ctx.render(&fig, "kh-maps")?))
 }
 
 pub fn blob_slices(ctx: &Ctx) -> Result<Made> {
@@ -335,7 +343,7 @@ pub fn blob_slices(ctx: &Ctx) -> Result<Made> {
             if run.mesh() {
                 let (mut c2, mut h2, mut v2) = (Vec::new(), Vec::new(), Vec::new());
                 for ((p, &h), &rho) in x.iter().zip(&s.h).zip(&s.rho) {
-                    if p[0] - 0.5 * h <= plane.at && plane.at < p[0] + 0.5 * h {
+                    if in_layer(p[plane.normal], h, plane.at) {
                         c2.push([p[2], p[1]]);
                         h2.push(h);
                         v2.push(rho);
@@ -371,5 +379,26 @@ pub fn blob_slices(ctx: &Ctx) -> Result<Made> {
         ylabel: "y (code units)".into(),
         bar: (lo, hi, "log10 rho (code units)".into()),
     };
-    Ok(Made::Files(canvas::render(&fig, &ctx.out, "blob-slices")?))
+    Ok(Made::Files(ctx.render(&fig, "blob-slices")?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::in_layer;
+
+    /// The blob's slice plane lies on a cell face of every even mesh (x = 5 in a box of 10):
+    /// exactly one layer of cells must be painted, at every resolution the presets use, and
+    /// so for a plane inside a cell.
+    #[test]
+    fn a_plane_on_a_face_cuts_one_layer() {
+        for cells in [40, 50, 80, 100, 200] {
+            let h = 10.0 / cells as f64;
+            for at in [5.0, 5.0 + 0.3 * h, 0.0] {
+                let hit: Vec<usize> = (0..cells)
+                    .filter(|&k| in_layer((k as f64 + 0.5) * h, h, at))
+                    .collect();
+                assert_eq!(hit.len(), 1, "{cells} cells, plane at {at}: {hit:?}");
+            }
+        }
+    }
 }

@@ -4,7 +4,7 @@
 use anyhow::Result;
 use std::collections::BTreeSet;
 
-use super::canvas::{self, Axis, Entry};
+use super::canvas::{Axis, Entry};
 use super::colour::{self, Marker};
 use super::data::Run;
 use super::field::pareto_front;
@@ -193,9 +193,5 @@ pub fn pareto(ctx: &Ctx, problem: &str) -> Result<Made> {
         plots: vec![plot],
         side: Some((290, side)),
     };
-    Ok(Made::Files(canvas::render(
-        &fig,
-        &ctx.out,
-        &format!("pareto-{problem}"),
-    )?))
+    Ok(Made::Files(ctx.render(&fig, &format!("pareto-{problem}"))?))
 }

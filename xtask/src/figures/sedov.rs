@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result};
 
-use super::canvas::{self, Axis, Entry};
+use super::canvas::{Axis, Entry};
 use super::colour::{self, Marker};
 use super::data::{Run, Table};
 use super::field::binned_means;
@@ -152,9 +152,5 @@ pub fn sedov_profiles(ctx: &Ctx) -> Result<Made> {
         plots,
         side: None,
     };
-    Ok(Made::Files(canvas::render(
-        &fig,
-        &ctx.out,
-        "sedov-profiles",
-    )?))
+    Ok(Made::Files(ctx.render(&fig, "sedov-profiles")?))
 }

@@ -6,7 +6,7 @@ use hydro::math;
 use plotters::style::RGBColor;
 use std::path::PathBuf;
 
-use super::canvas::{self, Axis, Entry};
+use super::canvas::{Axis, Entry};
 use super::colour::{self, Marker};
 use super::data::Run;
 use super::plot::{Plot, Series, Sheet};
@@ -72,6 +72,29 @@ pub fn kh_mode(ctx: &Ctx) -> Result<Made> {
     let mut t_max: f64 = 0.0;
     let mut omega = None;
     let mut notes = Vec::new();
+    let references = mesh_references("kh");
+    // the growth rate fitted over the linear phase, against the finest mesh's (the matrix's
+    // own mesh runs or the committed references, whichever is finer)
+    let finest = runs
+        .iter()
+        .filter(|r| r.mesh())
+        .map(|r| (r.n(), r.metric("growth_rate")))
+        .chain(
+            references
+                .iter()
+                .filter_map(|(n, _, r)| r.as_ref().map(|r| (*n, r.metric("growth_rate")))),
+        )
+        .filter_map(|(n, g)| g.map(|g| (n, g)))
+        .max_by_key(|x| x.0);
+    let rate = |run: &Run| -> String {
+        match (run.metric("growth_rate"), finest) {
+            (Some(g), Some((n, g0))) if !(run.mesh() && run.n() == n) => {
+                format!(", rate {g:.2} ({:.2} x {n}^2)", g / g0)
+            }
+            (Some(g), _) => format!(", rate {g:.2}"),
+            _ => String::new(),
+        }
+    };
     for (k, run) in runs.iter().enumerate() {
         let c = look(k, run);
         let pts: Vec<(f64, f64)> = run
@@ -88,7 +111,7 @@ pub fn kh_mode(ctx: &Ctx) -> Result<Made> {
         omega = omega.or(run.metric("omega_linear"));
         all.extend(pts.iter().map(|p| p.1));
         t_max = t_max.max(run.rec.spec.t_end);
-        let mut label = run.name();
+        let mut label = run.name() + &rate(run);
         if let Some(t) = run.failed_at() {
             label += &format!(": failed at t = {t:.2}");
         }
@@ -109,7 +132,7 @@ pub fn kh_mode(ctx: &Ctx) -> Result<Made> {
     }
     let mut anchor = None;
     let mut through_note = None;
-    for (n, path, run) in mesh_references("kh") {
+    for (n, path, run) in references {
         let Some(run) = run else {
             notes.push(format!("{} is not a readable record", path.display()));
             continue;
@@ -133,7 +156,7 @@ pub fn kh_mode(ctx: &Ctx) -> Result<Made> {
         t_max = t_max.max(run.rec.spec.t_end);
         plot.series.push(Series::new(
             Entry::line(
-                format!("fvm {n}^2 mesh (reference/mesh)"),
+                format!("fvm {n}^2 mesh (reference/mesh){}", rate(&run)),
                 colour::BLACK,
                 3,
                 false,
@@ -190,14 +213,15 @@ pub fn kh_mode(ctx: &Ctx) -> Result<Made> {
         side.push(Entry::line(t, colour::BLACK, 0, false));
     }
     let fig = Sheet {
-        title: "Kelvin-Helmholtz instability: amplitude of the seeded mode (McNally et al. 2012)"
+        title: "Kelvin-Helmholtz instability: amplitude of the seeded mode (McNally et al. 2012); \
+                rate: the fitted linear-phase growth rate, against the finest mesh's"
             .into(),
-        size: (1200, 620),
+        size: (1400, 620),
         cols: 1,
         plots: vec![plot],
-        side: Some((400, side)),
+        side: Some((520, side)),
     };
-    Ok(Made::Files(canvas::render(&fig, &ctx.out, "kh-mode")?))
+    Ok(Made::Files(ctx.render(&fig, "kh-mode")?))
 }
 
 pub fn blob_fraction(ctx: &Ctx) -> Result<Made> {
@@ -269,11 +293,7 @@ pub fn blob_fraction(ctx: &Ctx) -> Result<Made> {
         plots: vec![plot],
         side: Some((400, side)),
     };
-    Ok(Made::Files(canvas::render(
-        &fig,
-        &ctx.out,
-        "blob-fraction",
-    )?))
+    Ok(Made::Files(ctx.render(&fig, "blob-fraction")?))
 }
 
 /// A blob run's cloud mass fraction against t / tau_KH (finite samples only).

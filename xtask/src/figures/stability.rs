@@ -248,11 +248,7 @@ pub fn stability_map(ctx: &Ctx) -> Result<Made> {
         cells,
         size: (w, h),
     };
-    Ok(Made::Files(canvas::render(
-        &fig,
-        &ctx.out,
-        "stability-map",
-    )?))
+    Ok(Made::Files(ctx.render(&fig, "stability-map")?))
 }
 
 #[cfg(test)]

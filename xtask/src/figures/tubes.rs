@@ -218,11 +218,7 @@ pub fn shocktube_123(ctx: &Ctx) -> Result<Made> {
         size: (1100, 560),
         panels,
     };
-    Ok(Made::Files(canvas::render(
-        &fig,
-        &ctx.out,
-        "shocktube-123",
-    )?))
+    Ok(Made::Files(ctx.render(&fig, "shocktube-123")?))
 }
 
 pub fn sod_limiters(ctx: &Ctx) -> Result<Made> {
@@ -278,5 +274,5 @@ pub fn sod_limiters(ctx: &Ctx) -> Result<Made> {
         size: (1100, 560),
         panels: vec![full, near],
     };
-    Ok(Made::Files(canvas::render(&fig, &ctx.out, "sod-limiters")?))
+    Ok(Made::Files(ctx.render(&fig, "sod-limiters")?))
 }

@@ -260,7 +260,7 @@ pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
 fn hosts(rec: &RunRecord) -> String {
     let mut seen: Vec<&str> = Vec::new();
     for s in &rec.made_on {
-        if seen.last() != Some(&s.host.as_str()) {
+        if !seen.contains(&s.host.as_str()) {
             seen.push(&s.host);
         }
     }

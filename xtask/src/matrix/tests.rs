@@ -111,11 +111,11 @@ fn presets_expand_to_their_cases() {
     assert_eq!(
         ids,
         [
-            "blob-ssph-std-n2",
-            "blob-disph-std-n2",
-            "blob-gsph-std-van-leer-n2",
-            "blob-gsph-j-ia-van-leer-n2",
-            "blob-gsph-i-ia-van-leer-n2",
+            "blob-ssph-std-n4",
+            "blob-disph-std-n4",
+            "blob-gsph-std-van-leer-n4",
+            "blob-gsph-j-ia-van-leer-n4",
+            "blob-gsph-i-ia-van-leer-n4",
             "blob-fvm-n5"
         ]
     );
