@@ -120,10 +120,14 @@ pub fn footnotes(
     if !missing.is_empty() {
         lines.extend(canvas::wrap(
             &format!(
-                "Not in these runs ({} of the {preset} preset's {} runs of this figure's \
-                 problem): {}",
+                "Not in these runs ({} of the {preset} preset's {} runs{}): {}",
                 missing.len(),
                 expected.iter().filter(|c| of(&c.problem)).count(),
+                if problem.is_some() {
+                    " of this figure's problem"
+                } else {
+                    ""
+                },
                 missing.join(", ")
             ),
             FOOT_WIDTH,
