@@ -113,8 +113,6 @@ impl Problem<2> for Square {
     }
 
     fn scene(&self, n: usize) -> Result<Scene<2>, ProblemError> {
-        // equal masses need dx_light / dx_dense = sqrt(rho_dense / rho_light) = 2 on a lattice
-        // that also fits the square: the dense lattice has n per side, the light one n per unit
         self.check_resolution(n)?;
         let d = self.domain();
         let dense_dx = 2.0 * HALF / n as f64;
