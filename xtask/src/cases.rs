@@ -11,6 +11,7 @@
 //! combinations = ["matrix", "first-order", "gsph-i-ia-van-leer"]   # default ["matrix"]
 //! mesh = [400]                         # mesh resolutions; absent or [] for no mesh case
 //! t_end = 0.1                          # optional: stop there instead of the problem's end
+//! timestep = "block"                   # optional: the particles' stepping (default global)
 //! ```
 //!
 //! `matrix` is the study's 18 combinations and `first-order` the three first-order GSPH ones
@@ -22,7 +23,7 @@ use std::fmt;
 use std::path::PathBuf;
 use std::str::FromStr;
 
-use sph::{Combination, GradientKind, LimiterKind};
+use sph::{Combination, GradientKind, LimiterKind, TimeStepping};
 
 use crate::record::{RunRecord, RunSpec, code_version, workspace_root};
 use crate::run::{self, RunOptions};
@@ -51,6 +52,8 @@ struct EntryFile {
     mesh: Vec<i64>,
     #[serde(default)]
     t_end: Option<f64>,
+    #[serde(default)]
+    timestep: Option<String>,
 }
 
 fn matrix_group() -> Vec<String> {
@@ -66,6 +69,8 @@ pub struct Entry {
     pub mesh: Vec<usize>,
     /// None: the problem's end time.
     pub t_end: Option<f64>,
+    /// The particle cases' stepping.
+    pub timestep: TimeStepping,
 }
 
 /// A parsed preset.
@@ -167,12 +172,19 @@ impl Preset {
                     e.name
                 );
             }
+            let timestep = match &e.timestep {
+                None => TimeStepping::Global,
+                Some(t) => t
+                    .parse::<TimeStepping>()
+                    .map_err(|err| anyhow::anyhow!("{}: {err}", e.name))?,
+            };
             entries.push(Entry {
                 problem: e.name,
                 n,
                 combinations,
                 mesh,
                 t_end: e.t_end,
+                timestep,
             });
         }
         Ok(Self {
@@ -196,6 +208,8 @@ pub struct Case {
     pub n: usize,
     /// None: the problem's end time.
     pub t_end: Option<f64>,
+    /// Global for the mesh.
+    pub timestep: TimeStepping,
 }
 
 impl Case {
@@ -207,6 +221,7 @@ impl Case {
             limiter: c.limiter,
             n,
             t_end: None,
+            timestep: TimeStepping::Global,
         }
     }
 
@@ -218,6 +233,7 @@ impl Case {
             limiter: None,
             n,
             t_end: None,
+            timestep: TimeStepping::Global,
         }
     }
 
@@ -226,11 +242,23 @@ impl Case {
         Self { t_end, ..self }
     }
 
-    /// `<problem>-<label>-n<N>`, then `-t<T>` for an end time that is not the problem's.
+    /// The same particle case with `timestep` (the mesh keeps its global step).
+    pub fn stepping(self, timestep: TimeStepping) -> Self {
+        match self.scheme {
+            Method::Fvm => self,
+            Method::Sph(_) => Self { timestep, ..self },
+        }
+    }
+
+    /// `<problem>-<label>-n<N>`, then `-t<T>` for an end time that is not the problem's and
+    /// `-block` with block time steps.
     pub fn id(&self) -> String {
         let mut id = format!("{}-{}-n{}", self.problem, self.label(), self.n);
         if let Some(t) = self.t_end {
             id += &format!("-t{t}");
+        }
+        if self.timestep != TimeStepping::Global {
+            id += &format!("-{}", self.timestep);
         }
         id
     }
@@ -261,6 +289,7 @@ impl Case {
             limiter: spec.limiter.as_deref().map(str::parse).transpose().ok()?,
             n: spec.n,
             t_end: None,
+            timestep: spec.timestep.parse().ok()?,
         };
         let default_end = case.options(0, false).spec().ok()?.t_end;
         let t_end = (spec.t_end != default_end).then_some(spec.t_end);
@@ -280,6 +309,7 @@ impl Case {
             threads,
             progress,
             t_end: self.t_end,
+            timestep: self.timestep,
             ..RunOptions::new(
                 &self.problem,
                 self.scheme,
@@ -303,6 +333,8 @@ pub struct Filter {
     pub first_order: bool,
     /// One resolution for every problem and solver instead of the preset's.
     pub n: Option<usize>,
+    /// The particle cases' stepping instead of the preset's.
+    pub timestep: Option<String>,
 }
 
 fn parse_list<T: FromStr>(list: &Option<Vec<String>>) -> Result<Option<Vec<T>>>
@@ -329,6 +361,11 @@ pub fn select(preset: &Preset, filter: &Filter) -> Result<Vec<Case>> {
     if filter.n == Some(0) {
         bail!("--n must be a positive integer");
     }
+    let timestep = filter
+        .timestep
+        .as_deref()
+        .map(|t| t.parse::<TimeStepping>().context("--timestep"))
+        .transpose()?;
     let first_order = filter.first_order
         || limiters
             .as_ref()
@@ -394,11 +431,11 @@ pub fn select(preset: &Preset, filter: &Filter) -> Result<Vec<Case>> {
             _ => v.to_vec(),
         };
         for n in sizes(&e.n) {
-            cases.extend(
-                combos
-                    .iter()
-                    .map(|&c| Case::particles(&e.problem, c, n).until(e.t_end)),
-            );
+            cases.extend(combos.iter().map(|&c| {
+                Case::particles(&e.problem, c, n)
+                    .until(e.t_end)
+                    .stepping(timestep.unwrap_or(e.timestep))
+            }));
         }
         if mesh {
             cases.extend(

@@ -22,7 +22,7 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use sph::{GradientKind, KernelKind, LimiterKind};
+use sph::{GradientKind, KernelKind, LimiterKind, TimeStepping};
 
 #[derive(Parser)]
 #[command(
@@ -155,6 +155,11 @@ struct RunArgs {
     /// Threads (0 = all cores). Results do not depend on it.
     #[arg(long, default_value_t = 0, allow_negative_numbers = true, value_parser = args::count)]
     threads: usize,
+    /// Time stepping of the particles: global (default, the study's: every particle takes the
+    /// smallest step any needs) or block (power-of-two steps per particle under a neighbour
+    /// limiter; only the particles whose step ends are updated). Not for --scheme fvm.
+    #[arg(long)]
+    timestep: Option<String>,
     /// Output directory (created if missing; refused if it holds files, unless --force).
     #[arg(long, required_unless_present = "resume")]
     out: Option<PathBuf>,
@@ -170,6 +175,7 @@ struct RunArgs {
     #[arg(long, value_name = "DIR", conflicts_with_all = [
         "problem", "scheme", "gradient", "limiter", "ia_gradh", "gsph_gradh", "kappa_max", "n",
         "neighbours", "kernel", "t_end", "outputs", "format", "paraview", "out", "force",
+        "timestep",
     ])]
     resume: Option<PathBuf>,
     /// Test hook: act as if SIGINT arrived during step K.
@@ -299,6 +305,11 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
             checkpoint_every: a.checkpoint_every,
             force: a.force,
             interrupt_at_step: a.interrupt_at_step,
+            timestep: a
+                .timestep
+                .as_deref()
+                .unwrap_or("global")
+                .parse::<TimeStepping>()?,
             ..run::RunOptions::new(
                 &problem,
                 scheme,

@@ -40,10 +40,17 @@ pub struct RunSpec {
     /// particles).
     #[serde(default = "csv_format")]
     pub snapshot_format: String,
+    /// "global" (one step for every particle; the mesh's) or "block" (`--timestep`).
+    #[serde(default = "global_timestep")]
+    pub timestep: String,
 }
 
 fn csv_format() -> String {
     "csv".into()
+}
+
+fn global_timestep() -> String {
+    "global".into()
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -76,7 +83,9 @@ pub struct RunRecord {
     /// divides by this).
     #[serde(default)]
     pub cores_used: usize,
-    /// Particle (or cell) updates per wall second per core: elements x steps / (wall x cores).
+    /// Particle (or cell) updates per wall second per core: updates / (wall x cores), the
+    /// updates being elements x steps with one global step, the particles evaluated with block
+    /// steps.
     pub particle_updates_per_second_per_core: f64,
     /// Ordered pair interactions (i, j) of the force passes per wall second; for the mesh,
     /// face fluxes (two RK2 stages x one face per cell and axis) per wall second.

@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use problems::Problem;
-use sph::{GradientKind, KernelKind, LimiterKind, SchemeKind, Simulation, SolverConfig};
+use sph::{
+    GradientKind, KernelKind, LimiterKind, SchemeKind, Simulation, SolverConfig, TimeStepping,
+};
 
 use crate::checkpoint::{self, Checkpoint, Header, Progress};
 use crate::interrupt;
@@ -58,6 +60,8 @@ pub struct RunOptions {
     pub force: bool,
     /// Test hook: behave as if SIGINT arrived during this step.
     pub interrupt_at_step: Option<u64>,
+    /// One global step or per-particle block steps (particles only).
+    pub timestep: TimeStepping,
 }
 
 impl RunOptions {
@@ -79,6 +83,7 @@ impl RunOptions {
             kappa_max: None,
             neighbours: None,
             kernel: KernelKind::Quintic,
+            timestep: TimeStepping::Global,
             n,
             t_end: None,
             outputs: None,
@@ -111,6 +116,7 @@ impl RunOptions {
             kappa_max: Some(spec.kappa_max),
             neighbours: Some(spec.neighbours),
             kernel: spec.kernel.parse()?,
+            timestep: spec.timestep.parse()?,
             t_end,
             outputs,
             format,
@@ -144,6 +150,7 @@ impl RunOptions {
             kernel: self.kernel,
             threads: self.threads,
             kappa_max: self.kappa_max.unwrap_or(def.kappa_max),
+            timestep: self.timestep,
             ..def
         })
     }
@@ -219,6 +226,7 @@ impl RunOptions {
                 gsph_gradh: false,
                 kappa_max: 0.0,
                 snapshot_format,
+                timestep: TimeStepping::Global.to_string(),
             });
         };
         let neighbours = cfg.validate(D).map_err(flag_names)?;
@@ -237,6 +245,7 @@ impl RunOptions {
             gsph_gradh: cfg.gsph_gradh,
             kappa_max: cfg.kappa_max,
             snapshot_format,
+            timestep: cfg.timestep.to_string(),
         })
     }
 
@@ -253,6 +262,13 @@ impl RunOptions {
         ];
         if let Some((flag, _)) = given.iter().find(|g| g.1) {
             bail!("{flag} does not apply to --scheme fvm (the mesh uses MUSCL with minmod)");
+        }
+        if self.timestep != TimeStepping::Global {
+            bail!(
+                "--timestep {} does not apply to --scheme fvm (the mesh takes one global CFL \
+                 step)",
+                self.timestep
+            );
         }
         Ok(())
     }
@@ -987,6 +1003,7 @@ fn record_of<const D: usize>(
             .series
             .clone()
             .into_iter()
+            .chain(sim.own_series())
             .map(|(k, v)| (k, v.into_iter().filter(|p| p.1.is_finite()).collect()))
             .collect(),
         particles,
@@ -995,8 +1012,7 @@ fn record_of<const D: usize>(
         wall_seconds: wall,
         threads,
         cores_used: cores,
-        particle_updates_per_second_per_core: particles as f64 * sim.steps() as f64
-            / (wall * cores as f64),
+        particle_updates_per_second_per_core: sim.updates() as f64 / (wall * cores as f64),
         pair_interactions_per_second: sim.interactions() as f64 / wall,
         counters: sim.counters(),
         energy_drift: Some((end_totals.energy - start_totals.energy) / start_totals.energy)

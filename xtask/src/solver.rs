@@ -78,6 +78,15 @@ pub trait Solver<const D: usize> {
     fn counters(&self) -> serde_json::Value;
     /// Elementary flux evaluations so far: ordered particle pairs (SPH), face fluxes (mesh).
     fn interactions(&self) -> u64;
+    /// Element updates of the steps so far (elements x steps with one global step).
+    fn updates(&self) -> u64 {
+        self.len() as u64 * self.steps()
+    }
+    /// Series the solver keeps itself (block steps: `active_fraction`, the fraction of the
+    /// particles updated per substep, against time).
+    fn own_series(&self) -> Vec<(String, Vec<(f64, f64)>)> {
+        Vec::new()
+    }
     fn save(&self, c: &mut Checkpoint) -> Result<()>;
     /// Continue from `c`, written by a solver built from the same problem and options.
     fn load(&mut self, c: &mut Checkpoint) -> Result<()>;
@@ -113,10 +122,25 @@ impl<const D: usize> Solver<D> for Simulation<D> {
         Simulation::totals(self)
     }
     fn counters(&self) -> serde_json::Value {
-        serde_json::to_value(Simulation::counters(self)).unwrap_or_default()
+        let mut v = serde_json::to_value(Simulation::counters(self)).unwrap_or_default();
+        if let (Some(b), Some(map)) = (self.blocks(), v.as_object_mut()) {
+            map.insert("bin_steps".into(), serde_json::json!(b.bin_steps));
+        }
+        v
     }
     fn interactions(&self) -> u64 {
         Simulation::counters(self).pairs
+    }
+    fn updates(&self) -> u64 {
+        // the evaluation at t = 0 is not a step's
+        let c = Simulation::counters(self);
+        c.updates.saturating_sub(Simulation::len(self) as u64)
+    }
+    fn own_series(&self) -> Vec<(String, Vec<(f64, f64)>)> {
+        match self.blocks() {
+            Some(_) => vec![("active_fraction".into(), self.active_series().to_vec())],
+            None => Vec::new(),
+        }
     }
     fn save(&self, c: &mut Checkpoint) -> Result<()> {
         let s = self.state();
@@ -126,7 +150,37 @@ impl<const D: usize> Solver<D> for Simulation<D> {
             dt_next: s.dt_next,
             reordered_at: s.reordered_at,
             counters: s.counters,
+            block: s.block.as_ref().map(|b| BlockScalars {
+                t0: b.blocks.t0,
+                span: b.blocks.span,
+                tick: b.blocks.tick,
+                planned: b.blocks.planned,
+                bin_steps: b.blocks.bin_steps.clone(),
+                active_series: b.active_series.clone(),
+                moments: !b.moments.is_empty(),
+            }),
         })?;
+        if let Some(b) = &s.block {
+            c.put_u32("bin", b.blocks.bin.iter().map(|&k| u32::from(k)).collect());
+            // ticks are below 2^53: exact as f64
+            c.put_f64(
+                "tick_start",
+                b.blocks.start.iter().map(|&k| k as f64).collect(),
+            );
+            c.put_f64("tick_end", b.blocks.end.iter().map(|&k| k as f64).collect());
+            for (name, v) in [
+                ("dt_want", &b.dt_want),
+                ("f", &b.f),
+                ("q", &b.q),
+                ("disph_gamma", &b.disph_gamma),
+                ("balsara", &b.balsara),
+            ] {
+                c.put_f64(name, v.clone());
+            }
+            if !b.moments.is_empty() {
+                c.put_f64("moments", flat_moments(&b.moments));
+            }
+        }
         c.put_f64("x", flat(&s.x));
         c.put_f64("v", flat(&s.v));
         c.put_f64("a", flat(&s.a));
@@ -169,6 +223,50 @@ impl<const D: usize> Solver<D> for Simulation<D> {
             p: c.take_f64("p")?,
             tag: c.take_u32("tag")?,
             id: c.take_u32("id")?,
+            block: match &sc.block {
+                None => None,
+                Some(b) => {
+                    let ticks = |c: &mut Checkpoint, name: &str| -> Result<Vec<u64>> {
+                        c.take_f64(name)?
+                            .into_iter()
+                            .map(|t| {
+                                ensure!(
+                                    t >= 0.0 && t.fract() == 0.0 && t <= (1u64 << 53) as f64,
+                                    "array '{name}' holds a tick {t} that is not a whole number"
+                                );
+                                Ok(t as u64)
+                            })
+                            .collect()
+                    };
+                    let bin = c
+                        .take_u32("bin")?
+                        .into_iter()
+                        .map(|k| u8::try_from(k).context("array 'bin' holds a bin above 255"))
+                        .collect::<Result<Vec<u8>>>()?;
+                    Some(sph::BlockState {
+                        blocks: sph::block::Blocks {
+                            t0: b.t0,
+                            span: b.span,
+                            tick: b.tick,
+                            planned: b.planned,
+                            bin,
+                            start: ticks(c, "tick_start")?,
+                            end: ticks(c, "tick_end")?,
+                            bin_steps: b.bin_steps.clone(),
+                        },
+                        active_series: b.active_series.clone(),
+                        dt_want: c.take_f64("dt_want")?,
+                        f: c.take_f64("f")?,
+                        q: c.take_f64("q")?,
+                        disph_gamma: c.take_f64("disph_gamma")?,
+                        balsara: c.take_f64("balsara")?,
+                        moments: match b.moments {
+                            true => unflat_moments(&c.take_f64("moments")?)?,
+                            false => Vec::new(),
+                        },
+                    })
+                }
+            },
         };
         self.restore(state)?;
         Ok(())
@@ -260,6 +358,65 @@ struct SphScalars {
     dt_next: f64,
     reordered_at: Option<u64>,
     counters: sph::Counters,
+    /// Block steps only.
+    #[serde(default)]
+    block: Option<BlockScalars>,
+}
+
+/// The scalars of a block-stepped state (its per-particle arrays are the checkpoint's
+/// `bin`, `tick_start`, `tick_end`, `dt_want`, `f`, `q`, `disph_gamma`, `balsara`, `moments`).
+#[derive(Serialize, Deserialize)]
+struct BlockScalars {
+    t0: f64,
+    span: f64,
+    tick: u64,
+    planned: bool,
+    bin_steps: Vec<u64>,
+    active_series: Vec<(f64, f64)>,
+    /// Whether per-particle gradients are kept (`moments` present).
+    moments: bool,
+}
+
+/// Numbers per particle of one [`sph::gradient::Moments`] in a checkpoint.
+fn moment_width(d: usize) -> usize {
+    2 * d * d + 2 * d + 2
+}
+
+fn flat_moments<const D: usize>(m: &[sph::gradient::Moments<D>]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(m.len() * moment_width(D));
+    for g in m {
+        out.extend(g.tau_inv.iter());
+        out.push(if g.ok { 1.0 } else { 0.0 });
+        out.push(g.kappa);
+        out.extend(g.grad_rho.iter());
+        out.extend(g.grad_p.iter());
+        out.extend(g.grad_v.iter());
+    }
+    out
+}
+
+fn unflat_moments<const D: usize>(v: &[f64]) -> Result<Vec<sph::gradient::Moments<D>>> {
+    let w = moment_width(D);
+    ensure!(
+        v.len().is_multiple_of(w),
+        "array 'moments' does not hold {D}-dimensional gradients"
+    );
+    Ok(v.chunks(w)
+        .map(|c| {
+            let (tau, rest) = c.split_at(D * D);
+            let (flags, rest) = rest.split_at(2);
+            let (gr, rest) = rest.split_at(D);
+            let (gp, gv) = rest.split_at(D);
+            sph::gradient::Moments {
+                tau_inv: sph::gradient::Matrix::<D>::from_column_slice(tau),
+                ok: flags[0] != 0.0,
+                kappa: flags[1],
+                grad_rho: Vector::<D>::from_column_slice(gr),
+                grad_p: Vector::<D>::from_column_slice(gp),
+                grad_v: sph::gradient::Matrix::<D>::from_column_slice(gv),
+            }
+        })
+        .collect())
 }
 
 #[derive(Serialize, Deserialize)]

@@ -44,6 +44,9 @@ struct Case {
     /// End time, when not the problem's (a short run of an expensive scene).
     #[serde(default)]
     t_end: Option<f64>,
+    /// "global" (absent) or "block" time steps.
+    #[serde(default)]
+    timestep: Option<String>,
     /// Part of the quick (CI) set.
     quick: bool,
     /// Upper bounds on metrics.
@@ -131,6 +134,7 @@ fn run_of(
         limiter: limiter.as_deref().map(str::parse).transpose()?,
         n,
         t_end,
+        timestep: sph::TimeStepping::Global,
     };
     // the resolution, times and memory need, as a run would check them before starting
     run.options(0, true).check()?;
@@ -241,14 +245,23 @@ fn validate(file: &BoundsFile) -> Result<()> {
 
 impl Case {
     fn run(&self) -> Result<Run> {
-        run_of(
+        let run = run_of(
             &self.problem,
             &self.scheme,
             &self.gradient,
             &self.limiter,
             self.n,
             self.t_end,
-        )
+        )?;
+        let Some(t) = &self.timestep else {
+            return Ok(run);
+        };
+        let t = t.parse::<sph::TimeStepping>()?;
+        anyhow::ensure!(
+            run.scheme != Method::Fvm || t == sph::TimeStepping::Global,
+            "timestep '{t}' does not apply to the mesh (fvm)"
+        );
+        Ok(run.stepping(t))
     }
 }
 

@@ -1686,3 +1686,70 @@ fn measure_notices_a_missing_particle_and_a_changed_series() {
         stdout(&o)
     );
 }
+
+#[test]
+fn block_steps_resume_bit_for_bit_and_refuse_bad_input() {
+    let d = scratch("block");
+    for (problem, n, scheme, extra, steps) in [
+        ("sedov", "12", "gsph", vec!["--gradient", "i-ia"], 12),
+        ("123", "200", "ssph", vec![], 300),
+    ] {
+        let k = random_step(steps);
+        let mut base = vec!["run", problem, "--n", n, "--scheme", scheme];
+        base.extend(extra.iter().copied());
+        base.extend(["--timestep", "block"]);
+        let (whole, cut) = (format!("{problem}-whole"), format!("{problem}-cut"));
+        let o = run(&[&base[..], &["--out", &whole]].concat(), &d);
+        assert_eq!(code(&o), 0, "{problem}: {}", stderr(&o));
+        let ks = k.to_string();
+        let o = run(
+            &[&base[..], &["--out", &cut, "--interrupt-at-step", &ks]].concat(),
+            &d,
+        );
+        assert_eq!(code(&o), 130, "{problem} step {k}: {}", stderr(&o));
+        let o = run(&["run", "--resume", &cut], &d);
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        assert_eq!(
+            last_snapshot(&d.join(&cut)),
+            last_snapshot(&d.join(&whole)),
+            "{problem} interrupted at substep {k}"
+        );
+        let (x, y) = (record(&d.join(&cut)), record(&d.join(&whole)));
+        assert_eq!(x["series"], y["series"]);
+        assert_eq!(x["metrics"], y["metrics"]);
+        assert_eq!(x["counters"], y["counters"]);
+        assert_eq!(x["spec"]["timestep"], "block");
+        let updates = x["counters"]["updates"].as_u64().unwrap();
+        let n_steps = x["steps"].as_u64().unwrap() * x["particles"].as_u64().unwrap();
+        assert!(
+            updates < n_steps,
+            "{problem}: {updates} updates, {n_steps} N x substeps"
+        );
+        assert!(
+            x["counters"]["bin_steps"]
+                .as_array()
+                .is_some_and(|b| b.len() > 1)
+        );
+        let active = x["series"]["active_fraction"].as_array().unwrap();
+        assert_eq!(active.len() as u64, x["steps"].as_u64().unwrap());
+    }
+    let o = run(&["run", "sod", "--timestep", "sometimes", "--out", "X"], &d);
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(stderr(&o).contains("sometimes") && stderr(&o).contains("global, block"));
+    let o = run(
+        &[
+            "run",
+            "sod",
+            "--scheme",
+            "fvm",
+            "--timestep",
+            "block",
+            "--out",
+            "Y",
+        ],
+        &d,
+    );
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(stderr(&o).contains("--timestep block does not apply to --scheme fvm"));
+    assert!(!d.join("X").exists() && !d.join("Y").exists());
+}

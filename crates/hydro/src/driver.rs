@@ -21,6 +21,12 @@ pub trait Stepper {
     /// On failure the state need not be usable.
     fn step(&mut self, dt: f64) -> Result<(), FailureReason>;
     fn set_clock(&mut self, t: f64, steps: u64);
+    /// The time the current advance must land on, told before every step: a solver that plans
+    /// several steps ahead (block time steps) plans none past it. A failure to plan is the
+    /// next step's failure.
+    fn set_horizon(&mut self, _target: f64) -> Result<(), FailureReason> {
+        Ok(())
+    }
 
     /// Advance to `target`, calling `progress` after every step. Returns `Ok(true)` on reaching
     /// `target`, `Ok(false)` if `progress` asked to stop first (the state is then that after
@@ -39,6 +45,7 @@ pub trait Stepper {
                 step: step0,
                 reason,
             };
+            self.set_horizon(target).map_err(fail)?;
             let mut dt = self.next_dt();
             if !(dt >= floor) {
                 return Err(fail(FailureReason::TimestepCollapse { dt }));

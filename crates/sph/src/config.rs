@@ -55,6 +55,28 @@ pub enum KernelKind {
     WendlandC4,
 }
 
+/// How particles share the time step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimeStepping {
+    /// One step for every particle, the smallest any needs (the study's choice).
+    #[default]
+    Global,
+    /// Power-of-two bins per particle under a neighbour limiter (docs/methods.md, "Block time
+    /// steps"): only the particles whose step ends are updated.
+    Block,
+}
+
+impl TimeStepping {
+    pub const ALL: &'static [TimeStepping] = &[TimeStepping::Global, TimeStepping::Block];
+    pub fn name(self) -> &'static str {
+        match self {
+            TimeStepping::Global => "global",
+            TimeStepping::Block => "block",
+        }
+    }
+}
+
 impl SchemeKind {
     pub const ALL: &'static [SchemeKind] = &[SchemeKind::Ssph, SchemeKind::Disph, SchemeKind::Gsph];
     pub fn name(self) -> &'static str {
@@ -156,6 +178,7 @@ parse_by_name!(SchemeKind, "scheme");
 parse_by_name!(GradientKind, "gradient");
 parse_by_name!(LimiterKind, "limiter");
 parse_by_name!(KernelKind, "kernel");
+parse_by_name!(TimeStepping, "time stepping");
 
 /// One scheme x gradient (x limiter for GSPH) choice of the study: the single list that the
 /// matrix, its presets and the tests enumerate. Its name is `<scheme>-<gradient>[-<limiter>]`,
@@ -286,6 +309,8 @@ pub struct SolverConfig {
     pub threads: usize,
     /// A timestep below this fraction of the target time is a collapse.
     pub dt_floor: f64,
+    /// One global step or per-particle block steps.
+    pub timestep: TimeStepping,
 }
 
 impl Default for SolverConfig {
@@ -306,6 +331,7 @@ impl Default for SolverConfig {
             h_tolerance: 1e-8,
             threads: 0,
             dt_floor: 1e-12,
+            timestep: TimeStepping::Global,
         }
     }
 }

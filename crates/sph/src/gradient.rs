@@ -93,7 +93,7 @@ pub enum TauWeights {
 
 /// Per-particle gradient data: the inverse IA matrix (if used), and the gradients of rho, P
 /// and v (row a = grad v_a) with the chosen operator, in difference form.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Moments<const D: usize> {
     pub tau_inv: Matrix<D>,
     /// tau was usable (well conditioned); false also for the kernel operator.

@@ -8,6 +8,7 @@
 // `!(x > 0.0)` is deliberate throughout: NaN must fail every health check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod block;
 pub mod config;
 pub mod gradient;
 pub mod integrate;
@@ -18,6 +19,7 @@ pub mod particles;
 pub mod rng;
 pub mod scheme;
 pub mod smoothing;
+pub mod subset;
 
 // Solver-neutral types live in `hydro` (shared with the mesh solver) and keep their `sph` paths.
 pub use hydro::{
@@ -26,8 +28,9 @@ pub use hydro::{
 
 pub use config::{
     Combination, ConfigError, GradientKind, KernelKind, LimiterKind, SchemeKind, SolverConfig,
+    TimeStepping,
 };
 pub use diagnostics::Totals;
 pub use domain::{Domain, Vector};
-pub use integrate::{Counters, SimState, Simulation};
+pub use integrate::{BlockState, Counters, SimState, Simulation};
 pub use particles::{Particles, Snapshot};

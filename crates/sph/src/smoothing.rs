@@ -58,7 +58,7 @@ pub struct Near {
 #[derive(Clone, Copy, Debug)]
 pub struct Geometry<'a, const D: usize> {
     pub x: &'a [Vector<D>],
-    domain: &'a Domain<D>,
+    pub domain: &'a Domain<D>,
     /// Half the period of each periodic axis, infinite on open axes.
     half: [f64; D],
 }
@@ -160,6 +160,30 @@ impl PairList {
         self.len.clear();
         self.len
             .extend((0..n).map(|i| (self.offsets[i + 1] - self.offsets[i]) as u32));
+    }
+
+    /// Rows for `members` (ascending) with `count[k]` entries each, laid out in `near` in
+    /// member order; every other particle of the `n` gets an empty row.
+    pub fn set_rows(&mut self, n: usize, members: &[u32], count: &[usize], near: Vec<Near>) {
+        self.offsets.clear();
+        self.offsets.reserve(n + 1);
+        self.len.clear();
+        self.len.resize(n, 0);
+        let mut total = 0;
+        let mut next = members.iter().zip(count).peekable();
+        for i in 0..n {
+            self.offsets.push(total);
+            if let Some(&(&m, &c)) = next.peek()
+                && m as usize == i
+            {
+                self.len[i] = c as u32;
+                total += c;
+                next.next();
+            }
+        }
+        self.offsets.push(total);
+        debug_assert_eq!(total, near.len());
+        self.near = near;
     }
 
     /// Keep, in order, i's entries with `keep(i, entry)` (in parallel over particles, on the

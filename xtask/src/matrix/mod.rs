@@ -125,6 +125,10 @@ pub struct Selection {
     /// Also run first-order GSPH (limiter none) with every gradient.
     #[arg(long)]
     pub first_order: bool,
+    /// Time stepping of every particle case: global or block (default: the preset's per
+    /// problem, else global). The mesh always takes its global step.
+    #[arg(long)]
+    pub timestep: Option<String>,
 }
 
 /// A finished record of this case, if `dir` holds one.
@@ -228,6 +232,7 @@ impl Selection {
             limiters: self.limiters.clone(),
             first_order: self.first_order,
             n: self.n,
+            timestep: self.timestep.clone(),
         }
     }
 

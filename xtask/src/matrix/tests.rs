@@ -6,7 +6,7 @@ use super::*;
 use crate::record::code_version;
 use crate::record::{FailureRecord, write_json};
 use crate::solver::Method;
-use sph::{GradientKind, LimiterKind, SchemeKind};
+use sph::{GradientKind, LimiterKind, SchemeKind, TimeStepping};
 use std::collections::BTreeMap;
 use std::collections::BTreeSet;
 
@@ -18,6 +18,7 @@ fn case(problem: &str, s: SchemeKind, g: GradientKind, l: Option<LimiterKind>, n
         limiter: l,
         n,
         t_end: None,
+        timestep: TimeStepping::Global,
     }
 }
 

@@ -80,8 +80,8 @@ fn solve_pair<L: Limiter, const D: usize>(
     let mut first_order = false;
     if L::SECOND_ORDER {
         let (mi, mj) = (&inp.moments[i], &inp.moments[j]);
-        let di = (0.5 * (1.0 - ci * inp.dt * inv_r)).clamp(0.0, 0.5);
-        let dj = (0.5 * (1.0 - cj * inp.dt * inv_r)).clamp(0.0, 0.5);
+        let di = (0.5 * (1.0 - ci * inp.step[i] * inv_r)).clamp(0.0, 0.5);
+        let dj = (0.5 * (1.0 - cj * inp.step[j] * inv_r)).clamp(0.0, 0.5);
         let (rho_r, rho_l) = reconstruct(
             lim,
             right.rho,

@@ -176,8 +176,9 @@ pub struct PairInput<'a, const D: usize> {
     /// Interacting pairs (r < max(h_i, h_j)) with their distances, in list order.
     pub pairs: &'a PairList,
     pub gamma: f64,
-    /// Step the MUSCL half-step shift uses.
-    pub dt: f64,
+    /// Each particle's step for the MUSCL half-step shift: the step just taken (global steps),
+    /// or its own current step (block steps).
+    pub step: &'a [f64],
 }
 
 /// Per-particle output of a force pass.
@@ -305,6 +306,44 @@ pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
             );
         }
     });
+}
+
+/// The force of one particle i under a [`Pairwise`] scheme, every record of its row taken here
+/// from the pair's lower index as [`pairwise_forces`] takes it, so that the force is the same
+/// bit for bit. Twice the pair work of [`pairwise_forces`] per pair, but only for the particles
+/// asked for: the active particles of a block step, whose twins' rows are not built.
+pub fn pairwise_force_of<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
+    inp: &PairInput<'_, D>,
+    scheme: &S,
+    grad: &G,
+    i: usize,
+    scratch: &mut Vec<S::Rec>,
+) -> Force<D> {
+    let row = inp.pairs.of(i);
+    scratch.clear();
+    let mut flagged = 0;
+    for e in row {
+        let j = e.j as usize;
+        if j > i {
+            let (rec, first) = scheme.record(inp, grad, i, e);
+            flagged += first as u32;
+            scratch.push(rec);
+        } else {
+            let twin = Near {
+                r: e.r,
+                j: i as u32,
+            };
+            scratch.push(scheme.record(inp, grad, j, &twin).0);
+        }
+    }
+    let recs = row
+        .iter()
+        .zip(scratch.iter())
+        .map(|(e, r)| (e, r, e.j as usize > i));
+    Force {
+        first_order_pairs: flagged,
+        ..scheme.gather(inp, i, recs)
+    }
 }
 
 /// The ring as seen while one block writes its slots (`left` ends where they start, `right`

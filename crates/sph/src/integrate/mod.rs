@@ -1,4 +1,7 @@
 //! The simulation driver: neighbour search, density, forces, KDK leap-frog, health checks.
+//! Block time steps (per-particle bins) are in [`block`].
+
+mod block;
 
 use hydro::math;
 use rayon::prelude::*;
@@ -6,7 +9,10 @@ use std::ops::ControlFlow;
 
 use hydro::{Element, Failure, FailureReason, Status, Stepper};
 
-use crate::config::{ConfigError, GradientKind, LimiterKind, SchemeKind, SolverConfig};
+use crate::block::Blocks;
+use crate::config::{
+    ConfigError, GradientKind, LimiterKind, SchemeKind, SolverConfig, TimeStepping,
+};
 use crate::diagnostics::Totals;
 use crate::domain::{Domain, Vector};
 use crate::gradient::{
@@ -22,9 +28,10 @@ use crate::scheme::gsph::{Gsph, GsphPair};
 use crate::scheme::ssph::{Ssph, SsphPair};
 use crate::scheme::{
     DensityInput, DensityOut, Force, Formulation, PairInput, Scheme, Viscosity, block_log2,
-    pairwise_forces, viscosity, with_formulation,
+    pairwise_force_of, pairwise_forces, viscosity, with_formulation,
 };
 use crate::smoothing::{Geometry, HStatus, PairIds, PairList};
+use crate::subset::SubsetSearch;
 
 /// Map the internal (cell-ordered) particle indices of a failure to the particles' original
 /// indices.
@@ -76,6 +83,10 @@ pub struct Counters {
     /// the window of kept records (pairs far apart in the cell order, e.g. across its wrap).
     #[serde(default)]
     pub recomputed_pairs: u64,
+    /// Particle updates: particles whose density and forces were evaluated, summed over
+    /// evaluations (N per step with the global step).
+    #[serde(default)]
+    pub updates: u64,
 }
 
 /// Ratio of the neighbour search radius to the first guess of h (the last h extrapolated by
@@ -89,6 +100,10 @@ pub struct Counters {
 const SEARCH_FACTOR: f64 = 1.05;
 /// Bound on the step-to-step ratio of h used to extrapolate the first guess.
 const MAX_GROWTH: f64 = 1.1;
+/// Block steps search the rows of a subset of particles on their own (see [`SubsetSearch`])
+/// when it is below 1 / this of the particles, else through the full search (its other rows
+/// unused).
+const SUBSET_SEARCH_BELOW: usize = 2;
 /// Reorder particles by cell this often (steps) for memory locality.
 const REORDER_EVERY: u64 = 16;
 
@@ -118,6 +133,26 @@ pub struct SimState<const D: usize> {
     pub dudt: Vec<f64>,
     pub rho: Vec<f64>,
     pub p: Vec<f64>,
+    /// Block steps only: the hierarchy and what inactive particles lend their active
+    /// neighbours until their own next evaluation.
+    pub block: Option<BlockState<D>>,
+}
+
+/// The part of a block-stepped state that the global step does not have: the bin hierarchy,
+/// each particle's allowed step, and the fields of its last evaluation that its neighbours'
+/// evaluations read while it is inactive.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BlockState<const D: usize> {
+    pub blocks: Blocks,
+    /// (time, fraction of the particles updated) per substep.
+    pub active_series: Vec<(f64, f64)>,
+    pub dt_want: Vec<f64>,
+    pub f: Vec<f64>,
+    pub q: Vec<f64>,
+    pub disph_gamma: Vec<f64>,
+    pub balsara: Vec<f64>,
+    /// Empty where the run computes no per-particle gradients.
+    pub moments: Vec<Moments<D>>,
 }
 
 pub struct Simulation<const D: usize> {
@@ -175,6 +210,26 @@ pub struct Simulation<const D: usize> {
     /// Step at which particles were last sorted by cell.
     reordered_at: Option<u64>,
     counters: Counters,
+    /// Per-particle step of the MUSCL shift (see [`PairInput::step`]).
+    step_len: Vec<f64>,
+    /// Each particle's allowed step, cfl h / v_sig, from its last evaluation.
+    dt_want: Vec<f64>,
+    /// DISPH energy-density sum of each particle's last density pass (its pressure while
+    /// inactive); 0 for the other schemes.
+    q: Vec<f64>,
+    /// Block steps: the hierarchy (None with the global step).
+    blocks: Option<Blocks>,
+    /// Block steps: (time, fraction of the particles updated) per substep.
+    active_series: Vec<(f64, f64)>,
+    /// Block steps: particles evaluated in the current substep (ascending), and the search
+    /// of their rows.
+    active: Vec<u32>,
+    subset: SubsetSearch,
+    /// Block steps: the time up to which the next cycle may be planned.
+    horizon: f64,
+    /// Whether `pairs` holds every particle's interacting neighbours at the current positions
+    /// and h (false after a restore: the block planner's limiter then rebuilds them).
+    rows_valid: bool,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -256,6 +311,15 @@ impl<const D: usize> Simulation<D> {
             dt_last: 0.0,
             reordered_at: None,
             counters: Counters::default(),
+            step_len: vec![0.0; n],
+            dt_want: vec![0.0; n],
+            q: vec![0.0; n],
+            blocks: (cfg.timestep == TimeStepping::Block).then(|| Blocks::new(n)),
+            active_series: Vec::new(),
+            active: Vec::new(),
+            subset: SubsetSearch::default(),
+            horizon: f64::INFINITY,
+            rows_valid: false,
         };
         for x in &mut sim.x {
             sim.domain.wrap(x);
@@ -293,9 +357,23 @@ impl<const D: usize> Simulation<D> {
         &self.cfg
     }
 
-    /// Timestep the next step would take (before clipping to an output time).
+    /// Timestep the next step would take (before clipping to an output time): with block
+    /// steps, the time to the next end of a particle's step.
     pub fn next_dt(&self) -> f64 {
-        self.dt_next
+        match &self.blocks {
+            Some(b) if b.planned => b.time_of(b.next_end()) - b.time_of(b.tick),
+            _ => self.dt_next,
+        }
+    }
+
+    /// Block steps: the hierarchy (None with the global step).
+    pub fn blocks(&self) -> Option<&Blocks> {
+        self.blocks.as_ref()
+    }
+
+    /// Block steps: (time, fraction of the particles updated) of every substep so far.
+    pub fn active_series(&self) -> &[(f64, f64)] {
+        &self.active_series
     }
 
     /// Advance to time `target` exactly, reporting after every step.
@@ -345,6 +423,16 @@ impl<const D: usize> Simulation<D> {
             dudt: self.force.iter().map(|f| f.dudt).collect(),
             rho: self.rho.clone(),
             p: self.p.clone(),
+            block: self.blocks.as_ref().map(|b| BlockState {
+                blocks: b.clone(),
+                active_series: self.active_series.clone(),
+                dt_want: self.dt_want.clone(),
+                f: self.f.clone(),
+                q: self.q.clone(),
+                disph_gamma: self.disph_gamma.clone(),
+                balsara: self.balsara.clone(),
+                moments: self.moments.clone(),
+            }),
         }
     }
 
@@ -398,6 +486,48 @@ impl<const D: usize> Simulation<D> {
                 s.t, s.dt_next
             )));
         }
+        match (&s.block, self.blocks.is_some()) {
+            (Some(b), true) => {
+                let lens = [
+                    b.blocks.bin.len(),
+                    b.blocks.start.len(),
+                    b.blocks.end.len(),
+                    b.dt_want.len(),
+                    b.f.len(),
+                    b.q.len(),
+                    b.disph_gamma.len(),
+                    b.balsara.len(),
+                ];
+                if lens.iter().any(|&l| l != n) || !(b.moments.is_empty() || b.moments.len() == n) {
+                    return Err(ConfigError::Checkpoint(format!(
+                        "block arrays of lengths {lens:?} and {} gradients, the scene has \
+                         {n} particles",
+                        b.moments.len()
+                    )));
+                }
+                let bad_tick = (0..n).any(|i| {
+                    let (s0, e) = (b.blocks.start[i], b.blocks.end[i]);
+                    !(s0 <= b.blocks.tick && b.blocks.tick <= e && e <= crate::block::CYCLE)
+                        || b.blocks.bin[i] as u32 > crate::block::DEPTH
+                });
+                if bad_tick || !(b.blocks.span >= 0.0 && b.blocks.span.is_finite()) {
+                    return Err(ConfigError::Checkpoint(
+                        "the block hierarchy is not consistent".into(),
+                    ));
+                }
+            }
+            (None, false) => {}
+            (Some(_), false) => {
+                return Err(ConfigError::Checkpoint(
+                    "the checkpoint has block steps, the run the global step".into(),
+                ));
+            }
+            (None, true) => {
+                return Err(ConfigError::Checkpoint(
+                    "the checkpoint has the global step, the run block steps".into(),
+                ));
+            }
+        }
         self.t = s.t;
         self.step = s.step;
         self.dt_next = s.dt_next;
@@ -418,6 +548,15 @@ impl<const D: usize> Simulation<D> {
         (self.x, self.v, self.u, self.m, self.h) = (s.x, s.v, s.u, s.m, s.h);
         self.h_prev = s.h_prev;
         (self.tag, self.id, self.rho, self.p) = (s.tag, s.id, s.rho, s.p);
+        if let Some(b) = s.block {
+            self.blocks = Some(b.blocks);
+            self.active_series = b.active_series;
+            (self.dt_want, self.f, self.q) = (b.dt_want, b.f, b.q);
+            (self.disph_gamma, self.balsara, self.moments) = (b.disph_gamma, b.balsara, b.moments);
+            // pairs and predicted fields are rebuilt by the next substep; only the planner's
+            // limiter would read the rows before that
+            self.rows_valid = false;
+        }
         Ok(())
     }
 
@@ -508,7 +647,14 @@ impl<const D: usize> Simulation<D> {
     /// Neighbours, h and density, equation of state, gradients, forces and the next
     /// timestep, all from the current positions and the predicted velocities and energies.
     fn evaluate(&mut self) -> Result<(), FailureReason> {
-        if self.step.is_multiple_of(REORDER_EVERY) && self.reordered_at != Some(self.step) {
+        // block steps evaluate everyone only now and then, and reorder then
+        let due = match self.blocks {
+            None => self.step.is_multiple_of(REORDER_EVERY),
+            Some(_) => self
+                .reordered_at
+                .is_none_or(|at| self.step >= at + REORDER_EVERY),
+        };
+        if due && self.reordered_at != Some(self.step) {
             self.reorder();
             self.reordered_at = Some(self.step);
         }
@@ -516,6 +662,8 @@ impl<const D: usize> Simulation<D> {
         self.gradients();
         self.forces();
         self.counters.evaluations += 1;
+        self.counters.updates += self.x.len() as u64;
+        self.rows_valid = true;
         let mut dt = f64::INFINITY;
         for i in 0..self.x.len() {
             let Force { a, dudt, vsig, .. } = self.force[i];
@@ -526,6 +674,7 @@ impl<const D: usize> Simulation<D> {
                 });
             }
             dt = dt.min(self.h[i] / vsig);
+            self.dt_want[i] = self.cfg.cfl * (self.h[i] / vsig);
         }
         self.dt_next = self.cfg.cfl * dt;
         Ok(())
@@ -552,23 +701,53 @@ impl<const D: usize> Simulation<D> {
         permute(&mut self.id, &order);
         permute(&mut self.vp, &order);
         permute(&mut self.up, &order);
+        if let Some(b) = &mut self.blocks {
+            // the force and dt_want of the last evaluation feed the kicks and bins of steps
+            // still under way
+            b.permute(&order);
+            if self.force.len() == order.len() {
+                permute(&mut self.force, &order);
+            }
+            permute(&mut self.dt_want, &order);
+            permute(&mut self.step_len, &order);
+        }
     }
 
     /// Solve every h, redoing the neighbour search for particles whose h outgrew its radius;
     /// then densities, grad-h terms, the scheme's pressure and the sound speed.
     fn density(&mut self) -> Result<(), FailureReason> {
+        self.density_of(None)
+    }
+
+    /// [`Self::density`] for every particle, or for those of `sel` only (ascending): their
+    /// rows are searched with the others' h as those particles' radii, and the others keep
+    /// the density of their last evaluation, their pressure and sound speed following their
+    /// predicted energy.
+    fn density_of(&mut self, sel: Option<&[u32]>) -> Result<(), FailureReason> {
         with_kernel!(self.cfg.kernel, |kernel| {
-            with_formulation!(self.cfg.scheme, |S| self.density_with::<S, _>(kernel))
+            with_formulation!(self.cfg.scheme, |S| self.density_with::<S, _>(kernel, sel))
         })
     }
 
-    /// [`Self::density`] with the run's scheme and kernel.
+    /// [`Self::density_of`] with the run's scheme and kernel.
     fn density_with<S: Formulation<D>, K: Kernel>(
         &mut self,
         kernel: K,
+        sel: Option<&[u32]>,
     ) -> Result<(), FailureReason> {
         let rmax = self.domain.max_periodic_radius();
+        let n = self.x.len();
         self.reset_search();
+        if let Some(sel) = sel {
+            // the inactive particles' own h is their reach (see `SubsetSearch`)
+            let mut is_sel = vec![false; n];
+            sel.iter().for_each(|&i| is_sel[i as usize] = true);
+            for (i, s) in self.search.iter_mut().enumerate() {
+                if !is_sel[i] {
+                    *s = self.h[i];
+                }
+            }
+        }
         // With the kernel operator and no reconstruction, grad v feeds only the Balsara switch
         // and needs nothing but i's own density: taken here, on the separations at hand.
         let fused_balsara = self.uses_balsara()
@@ -578,8 +757,12 @@ impl<const D: usize> Simulation<D> {
                 .effective_limiter()
                 .is_some_and(|l| l != LimiterKind::None);
         let gamma = self.gamma;
+        // results in the order of `sel` (or of the particles)
+        let at = |k: usize| sel.map_or(k, |s| s[k] as usize);
+        let count = sel.map_or(n, |s| s.len());
+        let mut picked: Vec<Solved> = Vec::new();
         for attempt in 0..8 {
-            if let Some(i) = self.search.iter().position(|&s| !(s < rmax)) {
+            if let Some(i) = (0..count).map(at).find(|&i| !(self.search[i] < rmax)) {
                 return Err(FailureReason::SmoothingLength {
                     particle: i,
                     detail: format!(
@@ -590,7 +773,14 @@ impl<const D: usize> Simulation<D> {
             }
             let geo = Geometry::new(&self.x, &self.domain);
             let (grid, pairs, search) = (&mut self.grid, &mut self.pairs, &self.search);
-            self.pool.install(|| pairs.search(grid, &geo, search));
+            match sel {
+                // a large subset costs less through the full search (its other rows unused)
+                Some(sel) if sel.len() * SUBSET_SEARCH_BELOW < n => {
+                    let sub = &mut self.subset;
+                    self.pool.install(|| sub.rows(&geo, search, sel, pairs));
+                }
+                _ => self.pool.install(|| pairs.search(grid, &geo, search)),
+            }
             let (m, up, vp, kernel) = (&self.m, &self.up, &self.vp, &kernel);
             let inp = DensityInput {
                 m,
@@ -601,28 +791,46 @@ impl<const D: usize> Simulation<D> {
                 tol: self.cfg.h_tolerance,
             };
             let inp = &inp;
-            let dens = &mut self.dens;
-            let parts = self.pairs.parts();
-            self.pool.install(|| {
-                parts
-                    .into_par_iter()
-                    .with_min_len(128)
-                    .enumerate()
-                    .map(|(i, (slots, len))| {
-                        let buf = &slots[..*len as usize];
-                        let o = S::density(kernel, buf, i, inp);
-                        let mut balsara = 1.0;
-                        if fused_balsara && o.d.status == HStatus::Converged && o.rho > 0.0 {
-                            let g = kernel_grad_v(kernel, geo, i, buf, o.d.h, o.rho, m, vp);
-                            let c = S::sound_speed(gamma, up[i]);
-                            balsara = balsara_of(&g, c, o.d.h);
-                        }
-                        Solved { o, balsara }
-                    })
-                    .collect_into_vec(dens);
-            });
+            let solve = |i: usize, buf: &[crate::smoothing::Near]| {
+                let o = S::density(kernel, buf, i, inp);
+                let mut balsara = 1.0;
+                if fused_balsara && o.d.status == HStatus::Converged && o.rho > 0.0 {
+                    let g = kernel_grad_v(kernel, geo, i, buf, o.d.h, o.rho, m, vp);
+                    let c = S::sound_speed(gamma, up[i]);
+                    balsara = balsara_of(&g, c, o.d.h);
+                }
+                Solved { o, balsara }
+            };
+            match sel {
+                None => {
+                    let dens = &mut self.dens;
+                    let parts = self.pairs.parts();
+                    self.pool.install(|| {
+                        parts
+                            .into_par_iter()
+                            .with_min_len(128)
+                            .enumerate()
+                            .map(|(i, (slots, len))| solve(i, &slots[..*len as usize]))
+                            .collect_into_vec(dens);
+                    });
+                }
+                Some(sel) => {
+                    let pairs = &self.pairs;
+                    self.pool.install(|| {
+                        sel.par_iter()
+                            .with_min_len(64)
+                            .map(|&i| solve(i as usize, pairs.of(i as usize)))
+                            .collect_into_vec(&mut picked);
+                    });
+                }
+            }
+            let results = match sel {
+                None => &self.dens,
+                Some(_) => &picked,
+            };
             let mut again = false;
-            for (i, Solved { o, .. }) in self.dens.iter().enumerate() {
+            for (k, Solved { o, .. }) in results.iter().enumerate() {
+                let i = at(k);
                 match o.d.status {
                     HStatus::Converged => {}
                     HStatus::NeedsRadius(r) => {
@@ -643,7 +851,8 @@ impl<const D: usize> Simulation<D> {
             self.counters.researches += attempt;
             let keep_f = S::keeps_gradh(&self.cfg);
             let first = self.counters.evaluations == 0;
-            for (i, &Solved { o, balsara }) in self.dens.iter().enumerate() {
+            for (k, &Solved { o, balsara }) in results.iter().enumerate() {
+                let i = at(k);
                 self.counters.h_iterations += o.d.iterations as u64;
                 if !(o.rho > 0.0) {
                     return Err(FailureReason::NonPositiveDensity {
@@ -657,24 +866,62 @@ impl<const D: usize> Simulation<D> {
                 self.rho[i] = o.rho;
                 self.f[i] = if keep_f { o.f } else { 1.0 };
                 self.disph_gamma[i] = if keep_f { o.disph_gamma } else { 0.0 };
+                self.q[i] = o.q;
                 self.p[i] = S::pressure(gamma, &o, self.up[i]);
                 self.c[i] = S::sound_speed(gamma, self.up[i]);
                 if fused_balsara {
                     self.balsara[i] = balsara;
                 }
             }
+            if let Some(sel) = sel {
+                self.predict_inactive::<S>(sel);
+            }
             self.keep_interacting();
             return Ok(());
         }
-        let i = self
-            .dens
-            .iter()
-            .position(|s| s.o.d.status != HStatus::Converged)
-            .unwrap_or(0);
+        let i = match sel {
+            None => self
+                .dens
+                .iter()
+                .position(|s| s.o.d.status != HStatus::Converged)
+                .unwrap_or(0),
+            Some(sel) => picked
+                .iter()
+                .position(|s| s.o.d.status != HStatus::Converged)
+                .map_or(0, |k| sel[k] as usize),
+        };
         Err(FailureReason::SmoothingLength {
             particle: i,
             detail: "search radius still too small after 8 enlargements".into(),
         })
+    }
+
+    /// The pressure and sound speed of the particles not in `sel` at their predicted energy,
+    /// from the density sums of their last evaluation (DISPH's pressure is that sum's: it
+    /// stays that of the last evaluation).
+    fn predict_inactive<S: Formulation<D>>(&mut self, sel: &[u32]) {
+        let mut next = sel.iter().peekable();
+        for i in 0..self.x.len() {
+            if next.peek().is_some_and(|&&k| k as usize == i) {
+                next.next();
+                continue;
+            }
+            let o = DensityOut {
+                d: crate::smoothing::Density {
+                    h: self.h[i],
+                    rho: self.rho[i],
+                    drho_dh: 0.0,
+                    iterations: 0,
+                    status: HStatus::Converged,
+                },
+                rho: self.rho[i],
+                f: self.f[i],
+                q: self.q[i],
+                disph_gamma: self.disph_gamma[i],
+            };
+            self.p[i] = S::pressure(self.gamma, &o, self.up[i]);
+            self.c[i] = S::sound_speed(self.gamma, self.up[i]);
+        }
     }
 
     /// First guesses of h (the last h times its last step-to-step ratio, bounded) and the
@@ -710,11 +957,12 @@ impl<const D: usize> Simulation<D> {
     /// gradients, grad rho / grad P / grad v for GSPH reconstruction, grad v for the Balsara
     /// switch. All with the run's gradient operator, in difference form.
     fn gradients(&mut self) {
-        with_kernel!(self.cfg.kernel, |kernel| self.gradients_with(kernel))
+        with_kernel!(self.cfg.kernel, |kernel| self.gradients_with(kernel, None))
     }
 
-    /// [`Self::gradients`] with the run's kernel.
-    fn gradients_with<K: Kernel>(&mut self, kernel: K) {
+    /// [`Self::gradients`] with the run's kernel, for every particle or only for those of
+    /// `sel` (the others keep theirs).
+    fn gradients_with<K: Kernel>(&mut self, kernel: K, sel: Option<&[u32]>) {
         let ia = match self.cfg.gradient {
             GradientKind::Std => TauWeights::Kernel,
             GradientKind::JIa => TauWeights::Neighbour,
@@ -746,27 +994,61 @@ impl<const D: usize> Simulation<D> {
         let kappa_max = self.cfg.kappa_max;
         let geo = Geometry::new(x, &self.domain);
         let out = &mut self.moments;
-        self.pool.install(|| {
-            (0..x.len())
-                .into_par_iter()
-                .with_min_len(128)
-                .map(|i| {
-                    let near = pairs.of(i);
-                    moments(kernel, ia, kappa_max, geo, i, near, h[i], m, rho, p, v)
-                })
-                .collect_into_vec(out);
-        });
+        let of = |i: usize| {
+            moments(
+                kernel,
+                ia,
+                kappa_max,
+                geo,
+                i,
+                pairs.of(i),
+                h[i],
+                m,
+                rho,
+                p,
+                v,
+            )
+        };
+        let all: Vec<u32>;
+        let sel = match sel {
+            None => {
+                self.pool.install(|| {
+                    (0..x.len())
+                        .into_par_iter()
+                        .with_min_len(128)
+                        .map(of)
+                        .collect_into_vec(out);
+                });
+                all = (0..x.len() as u32).collect();
+                &all[..]
+            }
+            Some(sel) => {
+                let got: Vec<Moments<D>> = self.pool.install(|| {
+                    sel.par_iter()
+                        .with_min_len(64)
+                        .map(|&i| of(i as usize))
+                        .collect()
+                });
+                for (&i, g) in sel.iter().zip(got) {
+                    out[i as usize] = g;
+                }
+                sel
+            }
+        };
         if ia != TauWeights::Kernel {
-            let bad = self.moments.iter().filter(|m| !m.ok).count() as u64;
+            let bad = sel
+                .iter()
+                .filter(|&&i| !self.moments[i as usize].ok)
+                .count() as u64;
             self.counters.ia_fallback_particles += bad;
             self.counters.ia_fallback_steps += (bad > 0) as u64;
         }
-        if balsara {
-            for i in 0..self.x.len() {
-                self.balsara[i] = balsara_of(&self.moments[i].grad_v, self.c[i], self.h[i]);
-            }
-        } else {
-            self.balsara.iter_mut().for_each(|b| *b = 1.0);
+        for &i in sel {
+            let i = i as usize;
+            self.balsara[i] = match balsara {
+                true => balsara_of(&self.moments[i].grad_v, self.c[i], self.h[i]),
+                false => 1.0,
+            };
         }
     }
 
@@ -784,11 +1066,16 @@ impl<const D: usize> Simulation<D> {
     }
 
     fn forces(&mut self) {
-        with_kernel!(self.cfg.kernel, |kernel| self.forces_with(kernel))
+        with_kernel!(self.cfg.kernel, |kernel| self.forces_with(kernel, None))
     }
 
-    /// [`Self::forces`] with the run's kernel.
-    fn forces_with<K: Kernel>(&mut self, kernel: K) {
+    /// [`Self::forces`] with the run's kernel, for every particle or only for those of `sel`
+    /// (ascending; the others keep their last force).
+    fn forces_with<K: Kernel>(&mut self, kernel: K, sel: Option<&[u32]>) {
+        if self.blocks.is_none() {
+            self.step_len.clear();
+            self.step_len.resize(self.x.len(), self.dt_last);
+        }
         let inp = PairInput {
             geo: Geometry::new(&self.x, &self.domain),
             v: &self.vp,
@@ -804,7 +1091,7 @@ impl<const D: usize> Simulation<D> {
             moments: &self.moments,
             pairs: &self.pairs,
             gamma: self.gamma,
-            dt: self.dt_last,
+            step: &self.step_len,
         };
         let visc = Viscosity {
             alpha: self.cfg.alpha,
@@ -832,13 +1119,13 @@ impl<const D: usize> Simulation<D> {
                         moments: inp.moments,
                         scale: kscale,
                     };
-                    $run(pool, &inp, &$scheme, &grad, $($recs,)? out)
+                    $run(pool, &inp, &$scheme, &grad, $($recs,)? sel, out)
                 } else {
                     let grad = KernelGradient {
                         kernel,
                         scale: kscale,
                     };
-                    $run(pool, &inp, &$scheme, &grad, $($recs,)? out)
+                    $run(pool, &inp, &$scheme, &grad, $($recs,)? sel, out)
                 }
             };
         }
@@ -855,25 +1142,29 @@ impl<const D: usize> Simulation<D> {
                     beta,
                     frho2: terms,
                 };
-                with_gradient!(pairwise_forces, scheme, (gsph_pairs, ids, log2))
+                with_gradient!(run_pairwise, scheme, (gsph_pairs, ids, log2))
             }};
         }
         match (self.cfg.scheme, self.cfg.effective_limiter()) {
             (SchemeKind::Ssph, _) => {
                 let scheme = Ssph { visc, pterm: terms };
-                with_gradient!(pairwise_forces, scheme, (ssph_pairs, ids, log2))
+                with_gradient!(run_pairwise, scheme, (ssph_pairs, ids, log2))
             }
-            (SchemeKind::Disph, _) => with_gradient!(gather_forces, Disph { visc }),
+            (SchemeKind::Disph, _) => with_gradient!(run_gather, Disph { visc }),
             (SchemeKind::Gsph, Some(LimiterKind::None)) => gsph!(FirstOrder),
             (SchemeKind::Gsph, Some(LimiterKind::Minmod)) => gsph!(Minmod),
             (SchemeKind::Gsph, Some(LimiterKind::VanAlbada)) => gsph!(VanAlbada),
             (SchemeKind::Gsph, Some(LimiterKind::VanLeer) | None) => gsph!(VanLeer),
             (SchemeKind::Gsph, Some(LimiterKind::Superbee)) => gsph!(Superbee),
         }
-        for f in &self.force {
+        let mut count = |f: &Force<D>| {
             self.counters.pairs += f.pairs as u64;
             self.counters.first_order_pairs += f.first_order_pairs as u64;
             self.counters.recomputed_pairs += f.recomputed_pairs as u64;
+        };
+        match sel {
+            None => self.force.iter().for_each(count),
+            Some(sel) => sel.iter().for_each(|&i| count(&self.force[i as usize])),
         }
     }
 
@@ -927,7 +1218,7 @@ impl<const D: usize> Stepper for Simulation<D> {
     }
 
     fn next_dt(&self) -> f64 {
-        self.dt_next
+        Simulation::next_dt(self)
     }
 
     fn dt_floor(&self) -> f64 {
@@ -936,7 +1227,19 @@ impl<const D: usize> Stepper for Simulation<D> {
 
     fn step(&mut self, dt: f64) -> Result<(), FailureReason> {
         self.dt_last = dt;
-        self.kdk(dt).map_err(|r| relabel(r, &self.id))
+        let done = match self.blocks {
+            None => self.kdk(dt),
+            Some(_) => self.block_step(),
+        };
+        done.map_err(|r| relabel(r, &self.id))
+    }
+
+    fn set_horizon(&mut self, target: f64) -> Result<(), FailureReason> {
+        self.horizon = target;
+        match &self.blocks {
+            Some(b) if !b.planned => self.plan_cycle().map_err(|r| relabel(r, &self.id)),
+            _ => Ok(()),
+        }
     }
 
     fn set_clock(&mut self, t: f64, steps: u64) {
@@ -966,21 +1269,61 @@ fn balsara_of<const D: usize>(g: &Matrix<D>, c: f64, h: f64) -> f64 {
     viscosity::balsara(g.trace(), curl, c, h)
 }
 
-/// Run one scheme's gather over every particle on the pool (output in particle order).
-fn gather_forces<S: Scheme<D>, G: PairGradient<D>, const D: usize>(
+/// Run one scheme's gather over every particle on the pool (output in particle order), or over
+/// the particles of `sel` only (the others' entries untouched).
+fn run_gather<S: Scheme<D>, G: PairGradient<D>, const D: usize>(
     pool: &rayon::ThreadPool,
     inp: &PairInput<'_, D>,
     scheme: &S,
     grad: &G,
+    sel: Option<&[u32]>,
     out: &mut Vec<Force<D>>,
 ) {
-    pool.install(|| {
-        (0..inp.geo.x.len())
+    pool.install(|| match sel {
+        None => (0..inp.geo.x.len())
             .into_par_iter()
             .with_min_len(128)
             .map(|i| scheme.force(inp, grad, i))
-            .collect_into_vec(out);
+            .collect_into_vec(out),
+        Some(sel) => {
+            let got: Vec<Force<D>> = sel
+                .par_iter()
+                .with_min_len(64)
+                .map(|&i| scheme.force(inp, grad, i as usize))
+                .collect();
+            for (&i, f) in sel.iter().zip(got) {
+                out[i as usize] = f;
+            }
+        }
     });
+}
+
+/// A [`Pairwise`](crate::scheme::Pairwise) scheme's forces: every particle's through the
+/// record window ([`pairwise_forces`]), or the particles of `sel` only, each from its own row
+/// ([`pairwise_force_of`]), bit for bit alike.
+fn run_pairwise<S: crate::scheme::Pairwise<D>, G: PairGradient<D>, const D: usize>(
+    pool: &rayon::ThreadPool,
+    inp: &PairInput<'_, D>,
+    scheme: &S,
+    grad: &G,
+    recs: (&mut Vec<S::Rec>, &mut PairIds, u32),
+    sel: Option<&[u32]>,
+    out: &mut Vec<Force<D>>,
+) {
+    let Some(sel) = sel else {
+        return pairwise_forces(pool, inp, scheme, grad, recs, out);
+    };
+    let got: Vec<Force<D>> = pool.install(|| {
+        sel.par_iter()
+            .with_min_len(64)
+            .map_init(Vec::new, |scratch, &i| {
+                pairwise_force_of(inp, scheme, grad, i as usize, scratch)
+            })
+            .collect()
+    });
+    for (&i, f) in sel.iter().zip(got) {
+        out[i as usize] = f;
+    }
 }
 
 #[cfg(test)]
@@ -1025,7 +1368,7 @@ mod tests {
             moments: &sim.moments,
             pairs: &sim.pairs,
             gamma: sim.gamma,
-            dt: sim.dt_last,
+            step: &sim.step_len,
         };
         let mut frho2 = Vec::new();
         <Gsph<FirstOrder> as Formulation<2>>::pair_factors(&sim.f, &sim.p, &sim.rho, &mut frho2);

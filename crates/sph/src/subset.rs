@@ -1,0 +1,414 @@
+//! Neighbour rows of a subset of the particles: the active particles of a block step.
+//!
+//! The relation is that of [`crate::neighbours`]: j is a neighbour of i iff j != i and
+//! `r_ij < max(radius_i, radius_j)`. Only the rows of the subset ("members") are wanted, but a
+//! row needs the particles j whose own radius reaches i, however large. So a row is found in
+//! two parts, both on cells of a typical member radius:
+//! - the member gathers every particle within its own radius (a grid of all particles);
+//! - every particle j asks a grid of the members alone for those within its radius but not
+//!   within theirs (the one-way pairs). A query near no member costs a few empty cells.
+//!
+//! A step whose subset is 1 % of the particles then costs about 1 % of a full search plus two
+//! binnings and one sweep of cheap queries. Both parts run in parallel over fixed chunks and
+//! are merged in j order, so the rows are ascending and do not depend on the thread count.
+
+use rayon::prelude::*;
+
+use crate::domain::Vector;
+use crate::smoothing::{Geometry, Near, PairList};
+
+/// Particles per parallel work unit (fixed: the split never depends on the thread count).
+const CHUNK: usize = 256;
+/// Most cells per binned particle.
+const CELLS_PER_PARTICLE: usize = 4;
+
+/// Reusable buffers of the subset search.
+#[derive(Clone, Debug, Default)]
+pub struct SubsetSearch {
+    all: Binned,
+    members: Binned,
+    /// Per chunk of members: their own gathers (slot-major, each sorted by j), with counts.
+    own: Vec<(Vec<Near>, Vec<u32>)>,
+    /// Per chunk of queries: the one-way (slot, near) entries found, in j order.
+    one_way: Vec<Vec<(u32, Near)>>,
+    scratch: Vec<f64>,
+}
+
+/// Particles counting-sorted into cells: `order[start[c]..start[c + 1]]` are cell c's (indices
+/// into the binned set, ascending within a cell).
+#[derive(Clone, Debug, Default)]
+struct Binned {
+    order: Vec<u32>,
+    start: Vec<u32>,
+    cell: Vec<u32>,
+}
+
+/// A uniform grid over the periodic box, and over the binned points' bounding box on open axes.
+#[derive(Clone, Copy, Debug)]
+struct Cells<const D: usize> {
+    origin: [f64; D],
+    inv_edge: [f64; D],
+    dims: [usize; D],
+    strides: [usize; D],
+    periodic: [bool; D],
+}
+
+impl<const D: usize> Cells<D> {
+    /// Cells of edge at least `edge` (enlarged to keep at most [`CELLS_PER_PARTICLE`] per point
+    /// of `pts`).
+    fn new(geo: &Geometry<'_, D>, pts: impl Iterator<Item = usize> + Clone, edge: f64) -> Self {
+        let domain = geo.domain;
+        let (mut origin, mut extent) = ([0.0; D], [0.0; D]);
+        let count = pts.clone().count();
+        for k in 0..D {
+            if domain.periodic[k] {
+                origin[k] = domain.lo[k];
+                extent[k] = domain.hi[k] - domain.lo[k];
+            } else {
+                let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                for i in pts.clone() {
+                    lo = lo.min(geo.x[i][k]);
+                    hi = hi.max(geo.x[i][k]);
+                }
+                (origin[k], extent[k]) = if lo <= hi { (lo, hi - lo) } else { (0.0, 0.0) };
+            }
+        }
+        let cap = (CELLS_PER_PARTICLE * count).max(64) as f64;
+        let mut edge = if edge > 0.0 && edge.is_finite() {
+            edge
+        } else {
+            f64::INFINITY
+        };
+        let dims_for = |e: f64| -> [usize; D] {
+            std::array::from_fn(|k| {
+                let m = (extent[k] / e).floor();
+                if m >= 1.0 { m.min(cap) as usize } else { 1 }
+            })
+        };
+        let mut dims = dims_for(edge);
+        while dims.iter().map(|&m| m as f64).product::<f64>() > cap {
+            edge *= 1.25;
+            dims = dims_for(edge);
+        }
+        let mut strides = [1usize; D];
+        for k in 1..D {
+            strides[k] = strides[k - 1] * dims[k - 1];
+        }
+        let inv_edge = std::array::from_fn(|k| match extent[k] > 0.0 {
+            true => dims[k] as f64 / extent[k],
+            false => 0.0,
+        });
+        Self {
+            origin,
+            inv_edge,
+            dims,
+            strides,
+            periodic: domain.periodic,
+        }
+    }
+
+    fn count(&self) -> usize {
+        self.dims.iter().product()
+    }
+
+    #[inline]
+    fn axis(&self, k: usize, x: f64) -> i64 {
+        ((x - self.origin[k]) * self.inv_edge[k]).floor() as i64
+    }
+
+    fn cell_of(&self, x: &Vector<D>) -> usize {
+        (0..D)
+            .map(|k| {
+                let m = self.dims[k] as i64;
+                let c = self.axis(k, x[k]);
+                let c = match self.periodic[k] {
+                    true => c.rem_euclid(m),
+                    false => c.clamp(0, m - 1),
+                };
+                c as usize * self.strides[k]
+            })
+            .sum()
+    }
+
+    /// Visit each cell within `reach` of `x` once.
+    #[inline]
+    fn visit(&self, x: &Vector<D>, reach: f64, mut f: impl FnMut(usize)) {
+        // per axis the first and last cell in the frame of x, and whether to wrap
+        let (mut lo, mut hi) = ([0i64; D], [0i64; D]);
+        // a relative and an absolute margin against rounding at the cell faces
+        let w = reach * (1.0 + 1e-9) + 1e-12;
+        for k in 0..D {
+            let m = self.dims[k] as i64;
+            let (a, b) = (self.axis(k, x[k] - w), self.axis(k, x[k] + w));
+            (lo[k], hi[k]) = match self.periodic[k] {
+                true if b - a + 1 >= m => (0, m - 1),
+                true => (a, b),
+                false => (a.max(0), b.min(m - 1)),
+            };
+            if lo[k] > hi[k] {
+                return;
+            }
+        }
+        let mut c = lo;
+        loop {
+            let id: usize = (0..D)
+                .map(|k| c[k].rem_euclid(self.dims[k] as i64) as usize * self.strides[k])
+                .sum();
+            f(id);
+            let mut k = 0;
+            loop {
+                c[k] += 1;
+                if c[k] <= hi[k] {
+                    break;
+                }
+                c[k] = lo[k];
+                k += 1;
+                if k == D {
+                    return;
+                }
+            }
+        }
+    }
+}
+
+impl Binned {
+    /// Counting-sort the points `pts` (in order) into `cells`.
+    fn bin<const D: usize>(
+        &mut self,
+        cells: &Cells<D>,
+        x: &[Vector<D>],
+        pts: impl Iterator<Item = usize>,
+    ) {
+        let nc = cells.count();
+        self.cell.clear();
+        self.cell.extend(pts.map(|i| cells.cell_of(&x[i]) as u32));
+        self.start.clear();
+        self.start.resize(nc + 1, 0);
+        for &c in &self.cell {
+            self.start[c as usize + 1] += 1;
+        }
+        for c in 0..nc {
+            self.start[c + 1] += self.start[c];
+        }
+        self.order.resize(self.cell.len(), 0);
+        let mut cursor = self.start[..nc].to_vec();
+        for (s, &c) in self.cell.iter().enumerate() {
+            self.order[cursor[c as usize] as usize] = s as u32;
+            cursor[c as usize] += 1;
+        }
+    }
+
+    #[inline]
+    fn of(&self, cell: usize) -> &[u32] {
+        &self.order[self.start[cell] as usize..self.start[cell + 1] as usize]
+    }
+}
+
+impl SubsetSearch {
+    /// Fill `out` with the rows of `members` (ascending particle indices) under `radius`, and
+    /// empty rows for every other particle.
+    pub fn rows<const D: usize>(
+        &mut self,
+        geo: &Geometry<'_, D>,
+        radius: &[f64],
+        members: &[u32],
+        out: &mut PairList,
+    ) {
+        let n = geo.x.len();
+        // cells of the members' median radius
+        self.scratch.clear();
+        self.scratch
+            .extend(members.iter().map(|&i| radius[i as usize].max(0.0)));
+        let edge = match self.scratch.len() {
+            0 => 0.0,
+            len => {
+                *self
+                    .scratch
+                    .select_nth_unstable_by(len / 2, f64::total_cmp)
+                    .1
+            }
+        };
+        let x = geo.x;
+        // half-radius cells trim a gather close to its sphere (as `neighbours`)
+        let all_cells = Cells::new(geo, 0..n, 0.5 * edge);
+        let member_cells = Cells::new(geo, members.iter().map(|&i| i as usize), edge);
+        self.all.bin(&all_cells, x, 0..n);
+        self.members
+            .bin(&member_cells, x, members.iter().map(|&i| i as usize));
+        let (all, mem) = (&self.all, &self.members);
+        // each member's own gather, sorted by j
+        self.own
+            .resize_with(members.len().div_ceil(CHUNK), Default::default);
+        self.own
+            .par_iter_mut()
+            .zip(members.par_chunks(CHUNK))
+            .for_each(|((near, counts), chunk)| {
+                near.clear();
+                counts.clear();
+                for &i in chunk {
+                    let i = i as usize;
+                    let (ri, before) = (radius[i], near.len());
+                    // the square root only near the sphere: `r < ri` decides, as in the
+                    // one-way part, and implies d2 <= ri2 within rounding
+                    let ri2 = ri * ri * (1.0 + 1e-12);
+                    all_cells.visit(&x[i], ri, |cell| {
+                        for &j in all.of(cell) {
+                            let j = j as usize;
+                            let d2 = geo.dx_from(&x[i], j).norm_squared();
+                            if d2 > ri2 || j == i {
+                                continue;
+                            }
+                            let r = d2.sqrt();
+                            if r < ri {
+                                near.push(Near { r, j: j as u32 });
+                            }
+                        }
+                    });
+                    near[before..].sort_unstable_by_key(|e| e.j);
+                    counts.push((near.len() - before) as u32);
+                }
+            });
+        // the one-way pairs: j's radius reaches member i, i's does not reach j
+        self.one_way.resize_with(n.div_ceil(CHUNK), Vec::new);
+        self.one_way
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(c, found)| {
+                found.clear();
+                for j in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let rj = radius[j];
+                    let rj2 = rj * rj * (1.0 + 1e-12);
+                    member_cells.visit(&x[j], rj, |cell| {
+                        for &s in mem.of(cell) {
+                            let i = members[s as usize] as usize;
+                            if i == j {
+                                continue;
+                            }
+                            let d2 = geo.dx_from(&x[i], j).norm_squared();
+                            if d2 > rj2 {
+                                continue;
+                            }
+                            let r = d2.sqrt();
+                            if r < rj && !(r < radius[i]) {
+                                found.push((s, Near { r, j: j as u32 }));
+                            }
+                        }
+                    });
+                }
+            });
+        // merge per member: its own gather and its one-way pairs, both ascending in j
+        let mut extra = vec![0usize; members.len()];
+        for f in &self.one_way {
+            for &(s, _) in f {
+                extra[s as usize] += 1;
+            }
+        }
+        let mut one_start = Vec::with_capacity(members.len() + 1);
+        let mut total = 0;
+        for &e in &extra {
+            one_start.push(total);
+            total += e;
+        }
+        let mut one = vec![Near { r: 0.0, j: 0 }; total];
+        let mut at = one_start.clone();
+        for f in &self.one_way {
+            for &(s, e) in f {
+                one[at[s as usize]] = e;
+                at[s as usize] += 1;
+            }
+        }
+        let own_total: usize = self.own.iter().map(|(v, _)| v.len()).sum();
+        let mut near = Vec::with_capacity(own_total + total);
+        let mut count = Vec::with_capacity(members.len());
+        let mut s = 0;
+        for (own, counts) in &self.own {
+            let mut read = 0;
+            for &c in counts {
+                let a = &own[read..read + c as usize];
+                let b = &one[one_start[s]..one_start[s] + extra[s]];
+                let (mut p, mut q) = (0, 0);
+                while p < a.len() || q < b.len() {
+                    let take_a = q == b.len() || (p < a.len() && a[p].j < b[q].j);
+                    if take_a {
+                        near.push(a[p]);
+                        p += 1;
+                    } else {
+                        near.push(b[q]);
+                        q += 1;
+                    }
+                }
+                count.push(a.len() + b.len());
+                read += c as usize;
+                s += 1;
+            }
+        }
+        out.set_rows(n, members, &count, near);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::Domain;
+    use crate::neighbours::{CellGrid, NeighbourList, build_lists};
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Rows of a random subset equal the full search's rows of those particles, with radii
+    /// spread over a factor 8 and periodic and open axes.
+    fn matches_full<const D: usize>(domain: Domain<D>) {
+        let mut seed = 7;
+        let n = 600;
+        let x: Vec<Vector<D>> = (0..n)
+            .map(|_| Vector::<D>::from_fn(|_, _| lcg(&mut seed)))
+            .collect();
+        let radius: Vec<f64> = (0..n)
+            .map(|_| 0.04 + 0.28 * lcg(&mut seed).powi(4))
+            .collect();
+        let some: Vec<u32> = (0..n as u32).filter(|_| lcg(&mut seed) < 0.1).collect();
+        let geo = Geometry::new(&x, &domain);
+        let mut full = NeighbourList::default();
+        build_lists(&mut CellGrid::new(), &x, &radius, &domain, &mut full);
+        let mut search = SubsetSearch::default();
+        for members in [some, (0..n as u32).collect()] {
+            let mut rows = PairList::default();
+            search.rows(&geo, &radius, &members, &mut rows);
+            assert_eq!(rows.len(), n);
+            for (i, xi) in x.iter().enumerate() {
+                let got: Vec<u32> = rows.of(i).iter().map(|e| e.j).collect();
+                if members.binary_search(&(i as u32)).is_ok() {
+                    assert_eq!(got, full.of(i), "row of {i}");
+                    for e in rows.of(i) {
+                        let (r, j) = (e.r, e.j);
+                        assert_eq!(r, geo.dx_from(xi, j as usize).norm());
+                    }
+                } else {
+                    assert!(got.is_empty());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn subset_rows_equal_the_full_search() {
+        matches_full(Domain::periodic(
+            Vector::<2>::zeros(),
+            Vector::<2>::repeat(1.0),
+        ));
+        matches_full(Domain::new(
+            Vector::<3>::zeros(),
+            Vector::<3>::repeat(1.0),
+            [true, false, true],
+        ));
+        matches_full(Domain::new(
+            Vector::<1>::zeros(),
+            Vector::<1>::repeat(1.0),
+            [false],
+        ));
+    }
+}
