@@ -498,10 +498,17 @@ impl<const D: usize> Simulation<D> {
                     b.disph_gamma.len(),
                     b.balsara.len(),
                 ];
-                if lens.iter().any(|&l| l != n) || !(b.moments.is_empty() || b.moments.len() == n) {
+                // gradients are kept exactly when the run computes them
+                let keeps = self.cfg.gradient != GradientKind::Std
+                    || self
+                        .cfg
+                        .effective_limiter()
+                        .is_some_and(|l| l != LimiterKind::None);
+                let moments = if keeps { n } else { 0 };
+                if lens.iter().any(|&l| l != n) || b.moments.len() != moments {
                     return Err(ConfigError::Checkpoint(format!(
                         "block arrays of lengths {lens:?} and {} gradients, the scene has \
-                         {n} particles",
+                         {n} particles and the run keeps {moments} gradients",
                         b.moments.len()
                     )));
                 }
