@@ -1016,8 +1016,7 @@ impl<const D: usize> Simulation<D> {
                 v,
             )
         };
-        let all: Vec<u32>;
-        let sel = match sel {
+        match sel {
             None => {
                 self.pool.install(|| {
                     (0..x.len())
@@ -1026,8 +1025,6 @@ impl<const D: usize> Simulation<D> {
                         .map(of)
                         .collect_into_vec(out);
                 });
-                all = (0..x.len() as u32).collect();
-                &all[..]
             }
             Some(sel) => {
                 let got: Vec<Moments<D>> = self.pool.install(|| {
@@ -1039,19 +1036,22 @@ impl<const D: usize> Simulation<D> {
                 for (&i, g) in sel.iter().zip(got) {
                     out[i as usize] = g;
                 }
-                sel
+            }
+        }
+        // the particles just done, without a list of all of them
+        let n = self.x.len();
+        let done = || -> Box<dyn Iterator<Item = usize> + '_> {
+            match sel {
+                None => Box::new(0..n),
+                Some(sel) => Box::new(sel.iter().map(|&i| i as usize)),
             }
         };
         if ia != TauWeights::Kernel {
-            let bad = sel
-                .iter()
-                .filter(|&&i| !self.moments[i as usize].ok)
-                .count() as u64;
+            let bad = done().filter(|&i| !self.moments[i].ok).count() as u64;
             self.counters.ia_fallback_particles += bad;
             self.counters.ia_fallback_steps += (bad > 0) as u64;
         }
-        for &i in sel {
-            let i = i as usize;
+        for i in done() {
             self.balsara[i] = match balsara {
                 true => balsara_of(&self.moments[i].grad_v, self.c[i], self.h[i]),
                 false => 1.0,
