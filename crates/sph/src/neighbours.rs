@@ -1112,6 +1112,60 @@ fn build_lists_with<T: Copy + Send + Sync, const D: usize>(
     grid.assemble(offsets, out, fill, map);
 }
 
+/// The own part of the rows of `members` (ascending) alone: each member i's particles
+/// `j != i` with `d^2 < r_i^2`, ascending, handed to `take(out[c], i, row)` for the members of
+/// chunk c (`chunk` members each, in order). The grid is rebinned for the current positions on
+/// the cells of the last [`CellGrid::build_for`], so rows of particles kept in that order come
+/// out of the cells nearly ascending. The other part of the relation, the pairs only j's
+/// radius reaches, is the caller's ([`crate::subset`]).
+pub(crate) fn gather_own<T: Send, const D: usize>(
+    grid: &mut CellGrid<D>,
+    x: &[Vector<D>],
+    radius: &[f64],
+    domain: &Domain<D>,
+    (members, chunk): (&[u32], usize),
+    out: &mut [T],
+    take: impl Fn(&mut T, usize, &[u32]) + Sync,
+) {
+    assert_eq!(out.len(), members.len().div_ceil(chunk));
+    let plan = match grid.pinned {
+        Some(plan) => plan,
+        None => {
+            let rmax = radius.iter().fold(0.0f64, |a, &r| a.max(r));
+            Plan::choose(radius, rmax, &mut grid.select)
+        }
+    };
+    grid.bin(x, plan.edge, domain);
+    // the scan reads the squared radii beside the positions, if only for one-way pairs
+    grid.rad2.clear();
+    grid.rad2.extend(grid.order.iter().map(|&i| {
+        let r = radius[i as usize].max(0.0);
+        r * r
+    }));
+    let metric = Metric::new(domain);
+    let mut slabs = std::mem::take(&mut grid.chunks);
+    slabs.resize_with(out.len(), Slab::default);
+    {
+        let grid = &*grid;
+        slabs
+            .par_iter_mut()
+            .zip(out.par_iter_mut())
+            .zip(members.par_chunks(chunk))
+            .for_each(|((slab, t), ms)| {
+                for &i in ms {
+                    let i = i as usize;
+                    slab.used = 0;
+                    let ri = radius[i].max(0.0);
+                    let xi = to_array(&x[i]);
+                    grid.gather_directed::<false>(i as u32, &xi, ri, ri * ri, &metric, slab);
+                    sort_small(&mut slab.data[..slab.used]);
+                    take(t, i, &slab.data[..slab.used]);
+                }
+            });
+    }
+    grid.chunks = slabs;
+}
+
 /// Gather the lists of particles `first..first + counts.len()` into `slab` with `gather(i,
 /// slab)`, sort each, and store their lengths in `counts`.
 #[inline(always)]

@@ -30,8 +30,9 @@ impl<const D: usize> Simulation<D> {
             // the limiter needs every particle's neighbours at the current h
             let geo = crate::smoothing::Geometry::new(&self.x, &self.domain);
             let all: Vec<u32> = (0..self.x.len() as u32).collect();
-            let (sub, h, pairs) = (&mut self.subset, &self.h, &mut self.pairs);
-            self.pool.install(|| sub.rows(&geo, h, &all, pairs));
+            let (sub, h, pairs, grid) =
+                (&mut self.subset, &self.h, &mut self.pairs, &mut self.grid);
+            self.pool.install(|| sub.rows(grid, &geo, h, &all, pairs));
             self.rows_valid = true;
         }
         // the top bin a power-of-two multiple of the shortest step, so that the finest bin

@@ -784,7 +784,8 @@ impl<const D: usize> Simulation<D> {
                 // a large subset costs less through the full search (its other rows unused)
                 Some(sel) if sel.len() * SUBSET_SEARCH_BELOW < n => {
                     let sub = &mut self.subset;
-                    self.pool.install(|| sub.rows(&geo, search, sel, pairs));
+                    self.pool
+                        .install(|| sub.rows(grid, &geo, search, sel, pairs));
                 }
                 _ => self.pool.install(|| pairs.search(grid, &geo, search)),
             }
