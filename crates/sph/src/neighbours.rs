@@ -331,23 +331,12 @@ impl<const D: usize> CellGrid<D> {
             self.exact_images = !wrapped && (0..D).all(|k| !self.periodic[k] || self.dims[k] >= 5);
         }
 
-        // Counting sort.
-        self.cell_start.clear();
-        self.cell_start.resize(ncells + 1, 0);
-        for &c in &self.cell_of {
-            self.cell_start[c as usize + 1] += 1;
-        }
-        for c in 0..ncells {
-            self.cell_start[c + 1] += self.cell_start[c];
-        }
-        self.cursor.clear();
-        self.cursor.extend_from_slice(&self.cell_start[..ncells]);
-        self.order.resize(n, 0);
-        for (i, &c) in self.cell_of.iter().enumerate() {
-            let slot = &mut self.cursor[c as usize];
-            self.order[*slot as usize] = i as u32;
-            *slot += 1;
-        }
+        counting_sort(
+            &self.cell_of,
+            ncells,
+            (&mut self.cell_start, &mut self.cursor),
+            &mut self.order,
+        );
         self.pos.clear();
         self.pos
             .extend(self.order.iter().map(|&i| to_array(&x[i as usize])));
@@ -870,6 +859,33 @@ impl Plan {
         Self {
             edge: q * EDGE_FACTOR,
         }
+    }
+}
+
+/// Counting sort of points by cell: given each point's cell `cell[s]` (`< ncells`), fill
+/// `start` (length `ncells + 1`) and `order` so that `order[start[c]..start[c + 1]]` are cell
+/// c's points, ascending (`cursor` is scratch).
+pub(crate) fn counting_sort(
+    cell: &[u32],
+    ncells: usize,
+    (start, cursor): (&mut Vec<u32>, &mut Vec<u32>),
+    order: &mut Vec<u32>,
+) {
+    start.clear();
+    start.resize(ncells + 1, 0);
+    for &c in cell {
+        start[c as usize + 1] += 1;
+    }
+    for c in 0..ncells {
+        start[c + 1] += start[c];
+    }
+    cursor.clear();
+    cursor.extend_from_slice(&start[..ncells]);
+    order.resize(cell.len(), 0);
+    for (s, &c) in cell.iter().enumerate() {
+        let slot = &mut cursor[c as usize];
+        order[*slot as usize] = s as u32;
+        *slot += 1;
     }
 }
 

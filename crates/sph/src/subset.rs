@@ -55,6 +55,7 @@ struct Binned {
     order: Vec<u32>,
     start: Vec<u32>,
     cell: Vec<u32>,
+    cursor: Vec<u32>,
 }
 
 /// A uniform grid over the periodic box, and over the binned points' bounding box on open axes.
@@ -298,23 +299,15 @@ impl Binned {
         x: &[Vector<D>],
         pts: impl Iterator<Item = usize>,
     ) {
-        let nc = cells.count();
         self.cell.clear();
         self.cell.extend(pts.map(|i| cells.cell_of(&x[i]) as u32));
-        self.start.clear();
-        self.start.resize(nc + 1, 0);
-        for &c in &self.cell {
-            self.start[c as usize + 1] += 1;
-        }
-        for c in 0..nc {
-            self.start[c + 1] += self.start[c];
-        }
-        self.order.resize(self.cell.len(), 0);
-        let mut cursor = self.start[..nc].to_vec();
-        for (s, &c) in self.cell.iter().enumerate() {
-            self.order[cursor[c as usize] as usize] = s as u32;
-            cursor[c as usize] += 1;
-        }
+        let cursor = &mut self.cursor;
+        neighbours::counting_sort(
+            &self.cell,
+            cells.count(),
+            (&mut self.start, cursor),
+            &mut self.order,
+        );
     }
 
     #[inline]
