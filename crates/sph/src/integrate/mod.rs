@@ -27,8 +27,8 @@ use crate::scheme::disph::Disph;
 use crate::scheme::gsph::{Gsph, GsphPair};
 use crate::scheme::ssph::{Ssph, SsphPair};
 use crate::scheme::{
-    DensityInput, DensityOut, Force, Formulation, PairInput, Scheme, Viscosity, block_log2,
-    pairwise_force_of, pairwise_forces, viscosity, with_formulation,
+    DensityInput, DensityOut, Force, Formulation, PairInput, SUBSET_RECORDS, Scheme, Viscosity,
+    block_log2, pairwise_forces, pairwise_forces_of, viscosity, with_formulation,
 };
 use crate::smoothing::{Geometry, HStatus, PairIds, PairList};
 use crate::subset::SubsetSearch;
@@ -747,10 +747,9 @@ impl<const D: usize> Simulation<D> {
         self.reset_search();
         if let Some(sel) = sel {
             // the inactive particles' own h is their reach (see `SubsetSearch`)
-            let mut is_sel = vec![false; n];
-            sel.iter().for_each(|&i| is_sel[i as usize] = true);
+            let mut next = sel.iter().peekable();
             for (i, s) in self.search.iter_mut().enumerate() {
-                if !is_sel[i] {
+                if next.next_if(|&&k| k as usize == i).is_none() {
                     *s = self.h[i];
                 }
             }
@@ -1307,8 +1306,8 @@ fn run_gather<S: Scheme<D>, G: PairGradient<D>, const D: usize>(
 }
 
 /// A [`Pairwise`](crate::scheme::Pairwise) scheme's forces: every particle's through the
-/// record window ([`pairwise_forces`]), or the particles of `sel` only, each from its own row
-/// ([`pairwise_force_of`]), bit for bit alike.
+/// record window ([`pairwise_forces`]), or the particles of `sel` only, from their own rows
+/// ([`pairwise_forces_of`]), bit for bit alike.
 fn run_pairwise<S: crate::scheme::Pairwise<D>, G: PairGradient<D>, const D: usize>(
     pool: &rayon::ThreadPool,
     inp: &PairInput<'_, D>,
@@ -1321,17 +1320,7 @@ fn run_pairwise<S: crate::scheme::Pairwise<D>, G: PairGradient<D>, const D: usiz
     let Some(sel) = sel else {
         return pairwise_forces(pool, inp, scheme, grad, recs, out);
     };
-    let got: Vec<Force<D>> = pool.install(|| {
-        sel.par_iter()
-            .with_min_len(64)
-            .map_init(Vec::new, |scratch, &i| {
-                pairwise_force_of(inp, scheme, grad, i as usize, scratch)
-            })
-            .collect()
-    });
-    for (&i, f) in sel.iter().zip(got) {
-        out[i as usize] = f;
-    }
+    pool.install(|| pairwise_forces_of(inp, scheme, grad, sel, SUBSET_RECORDS, recs.0, out));
 }
 
 #[cfg(test)]
@@ -1361,6 +1350,16 @@ mod tests {
 
     /// GSPH forces of the simulation's current state with limiter `lim` (kernel gradient).
     fn gsph_forces<L: crate::limiter::Limiter>(sim: &Simulation<2>, lim: L) -> Vec<Force<2>> {
+        gsph_forces_of(sim, lim, None)
+    }
+
+    /// [`gsph_forces`] of every particle, or of those of `sel` in runs of `budget` entries
+    /// (the others at rest).
+    fn gsph_forces_of<L: crate::limiter::Limiter>(
+        sim: &Simulation<2>,
+        lim: L,
+        sel: Option<(&[u32], usize)>,
+    ) -> Vec<Force<2>> {
         let inp = PairInput {
             geo: Geometry::new(&sim.x, &sim.domain),
             v: &sim.vp,
@@ -1397,16 +1396,63 @@ mod tests {
                 kernel,
                 scale: &scale,
             };
-            pairwise_forces(
-                &sim.pool,
-                &inp,
-                &scheme,
-                &grad,
-                (&mut recs, &mut ids, sim.record_block_log2),
-                &mut out,
-            )
+            match sel {
+                None => pairwise_forces(
+                    &sim.pool,
+                    &inp,
+                    &scheme,
+                    &grad,
+                    (&mut recs, &mut ids, sim.record_block_log2),
+                    &mut out,
+                ),
+                Some((sel, budget)) => {
+                    out.resize(sim.x.len(), Force::at_rest(0.0));
+                    pairwise_forces_of(&inp, &scheme, &grad, sel, budget, &mut recs, &mut out)
+                }
+            }
         });
         out
+    }
+
+    /// A subset's forces, each pair of two members recorded once by the lower one in runs of
+    /// any length, equal the whole-list pass's bit for bit, with the reconstruction (minmod)
+    /// and with its first-order fallback counted once per pair (a NaN slope).
+    #[test]
+    fn subset_forces_equal_the_whole_pass_bit_for_bit() {
+        let domain = Domain::periodic(Vector::<2>::zeros(), Vector::<2>::repeat(1.0));
+        let cfg = SolverConfig {
+            scheme: SchemeKind::Gsph,
+            limiter: Some(LimiterKind::Minmod),
+            ..Default::default()
+        };
+        let mut sim = Simulation::new(random_gas(600, 11), domain, 1.4, &cfg).unwrap();
+        sim.dt_last = 1e-3;
+        let mut rng = crate::rng::Lcg(5);
+        let some: Vec<u32> = (0..600).filter(|_| rng.next_f64() < 0.3).collect();
+        let all: Vec<u32> = (0..600).collect();
+        let row = sim.pairs.of(0).len();
+        for (whole, lim) in [
+            (gsph_forces(&sim, Minmod), true),
+            (gsph_forces(&sim, NanSlope), false),
+        ] {
+            assert!(lim || whole.iter().any(|f| f.first_order_pairs > 0));
+            for sel in [&some, &all] {
+                for budget in [1, 10 * row, usize::MAX] {
+                    let got = match lim {
+                        true => gsph_forces_of(&sim, Minmod, Some((sel, budget))),
+                        false => gsph_forces_of(&sim, NanSlope, Some((sel, budget))),
+                    };
+                    for &i in sel.iter() {
+                        let (a, b) = (&whole[i as usize], &got[i as usize]);
+                        assert_eq!((a.a, a.dudt, a.vsig), (b.a, b.dudt, b.vsig), "{i}");
+                        assert_eq!(
+                            (a.pairs, a.first_order_pairs),
+                            (b.pairs, b.first_order_pairs)
+                        );
+                    }
+                }
+            }
+        }
     }
 
     fn random_gas(n: usize, seed: u64) -> Particles<2> {

@@ -145,6 +145,7 @@ pub struct GsphPair<const D: usize> {
 
 impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
     type Rec = GsphPair<D>;
+    const SHARE_RECORDS: bool = true;
     const EMPTY: GsphPair<D> = {
         let z = Vector::<D>::from_array_storage(nalgebra::ArrayStorage([[0.0; D]; 1]));
         GsphPair {

@@ -222,6 +222,11 @@ pub trait Pairwise<const D: usize>: Sync {
     type Rec: Copy + Send + Sync;
     /// Filler for the record buffer.
     const EMPTY: Self::Rec;
+    /// Whether a subset's pass ([`pairwise_forces_of`]) records a pair of two members once
+    /// and lets the upper one look it up: worth it where a record costs much more than the
+    /// lookup (a binary search of the lower one's row). Measured on Sedov 16^3 with block
+    /// steps: GSPH i-IA 0.947 of the instructions, SSPH std 1.02.
+    const SHARE_RECORDS: bool;
     /// The record of pair (i, n.j), i < n.j, and whether the pair was done at first order
     /// (counted into [`Force::first_order_pairs`] of i, outside the record).
     fn record<G: PairGradient<D>>(
@@ -308,11 +313,153 @@ pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
     });
 }
 
+/// Most row entries whose records [`pairwise_forces_of`] holds at once: 2^21 records are
+/// 128 MiB of GSPH's in 3D. A larger selection is taken in runs of consecutive members.
+pub const SUBSET_RECORDS: usize = 1 << 21;
+
+/// The forces of the particles `sel` (ascending) under a [`Pairwise`] scheme, from their own
+/// rows, each record taken from the pair's lower index as [`pairwise_forces`] takes it, so
+/// that every force is the same bit for bit. Where the scheme shares records
+/// ([`Pairwise::SHARE_RECORDS`]), `sel` is cut into runs of consecutive members
+/// holding at most `budget` row entries; within a run, a pair of two members is recorded once,
+/// by its lower member, and read by the upper one; a pair with a particle outside the run is
+/// recorded in the gather (twice the pair work, for those pairs only): the active particles of
+/// a block step, whose other rows are not built.
+pub fn pairwise_forces_of<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
+    inp: &PairInput<'_, D>,
+    scheme: &S,
+    grad: &G,
+    sel: &[u32],
+    budget: usize,
+    recs: &mut Vec<S::Rec>,
+    out: &mut [Force<D>],
+) {
+    if !S::SHARE_RECORDS {
+        let got: Vec<Force<D>> = sel
+            .par_iter()
+            .with_min_len(64)
+            .map_init(Vec::new, |scratch, &i| {
+                pairwise_force_of(inp, scheme, grad, i as usize, scratch)
+            })
+            .collect();
+        for (&i, f) in sel.iter().zip(got) {
+            out[i as usize] = f;
+        }
+        return;
+    }
+    let pairs = inp.pairs;
+    // a member's place in its run (u32::MAX outside it)
+    let mut place = vec![u32::MAX; pairs.len()];
+    let mut from = 0;
+    while from < sel.len() {
+        let mut to = from;
+        let mut entries = 0;
+        while to < sel.len() && (to == from || entries + pairs.of(sel[to] as usize).len() <= budget)
+        {
+            entries += pairs.of(sel[to] as usize).len();
+            to += 1;
+        }
+        let run = &sel[from..to];
+        for (k, &i) in run.iter().enumerate() {
+            place[i as usize] = k as u32;
+        }
+        recs.resize(entries.max(recs.len()), S::EMPTY);
+        let mut slot = Vec::with_capacity(run.len() + 1);
+        slot.push(0);
+        for &i in run {
+            slot.push(slot.last().unwrap() + pairs.of(i as usize).len());
+        }
+        let at = &place;
+        let in_run = |j: usize| at[j] != u32::MAX;
+        // the records of the pairs of two members, from the lower one's side
+        let mut parts = Vec::with_capacity(run.len());
+        let mut rest = &mut recs[..entries];
+        for k in 0..run.len() {
+            let (head, tail) = rest.split_at_mut(slot[k + 1] - slot[k]);
+            parts.push(head);
+            rest = tail;
+        }
+        let flagged: Vec<u32> = parts
+            .into_par_iter()
+            .zip(run)
+            .with_min_len(64)
+            .map(|(dst, &i)| {
+                let i = i as usize;
+                let mut count = 0;
+                for (d, e) in dst.iter_mut().zip(pairs.of(i)) {
+                    let j = e.j as usize;
+                    if j > i && in_run(j) {
+                        let first;
+                        (*d, first) = scheme.record(inp, grad, i, e);
+                        count += first as u32;
+                    }
+                }
+                count
+            })
+            .collect();
+        let recs = &recs[..entries];
+        let got: Vec<Force<D>> = run
+            .par_iter()
+            .zip(&flagged)
+            .with_min_len(64)
+            .map_init(Vec::new, |scratch, (&i, &count)| {
+                let i = i as usize;
+                let row = pairs.of(i);
+                let own = &recs[slot[at[i] as usize]..];
+                scratch.clear();
+                let mut flagged = count;
+                for (k, e) in row.iter().enumerate() {
+                    let j = e.j as usize;
+                    let rec = match (j > i, in_run(j)) {
+                        (true, true) => own[k],
+                        (true, false) => {
+                            let (rec, first) = scheme.record(inp, grad, i, e);
+                            flagged += first as u32;
+                            rec
+                        }
+                        // j's record of the pair, where j's row holds i (rows are symmetric
+                        // and ascend)
+                        (false, true) => {
+                            match pairs.of(j).binary_search_by_key(&(i as u32), |t| t.j) {
+                                Ok(p) => recs[slot[at[j] as usize] + p],
+                                Err(_) => recompute(inp, scheme, grad, j, e.r, i),
+                            }
+                        }
+                        (false, false) => {
+                            let twin = Near {
+                                r: e.r,
+                                j: i as u32,
+                            };
+                            scheme.record(inp, grad, j, &twin).0
+                        }
+                    };
+                    scratch.push(rec);
+                }
+                let recs = row
+                    .iter()
+                    .zip(scratch.iter())
+                    .map(|(e, r)| (e, r, e.j as usize > i));
+                Force {
+                    first_order_pairs: flagged,
+                    ..scheme.gather(inp, i, recs)
+                }
+            })
+            .collect();
+        for (&i, f) in run.iter().zip(got) {
+            out[i as usize] = f;
+        }
+        for &i in run {
+            place[i as usize] = u32::MAX;
+        }
+        from = to;
+    }
+}
+
 /// The force of one particle i under a [`Pairwise`] scheme, every record of its row taken here
 /// from the pair's lower index as [`pairwise_forces`] takes it, so that the force is the same
 /// bit for bit. Twice the pair work of [`pairwise_forces`] per pair, but only for the particles
 /// asked for: the active particles of a block step, whose twins' rows are not built.
-pub fn pairwise_force_of<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
+fn pairwise_force_of<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
     inp: &PairInput<'_, D>,
     scheme: &S,
     grad: &G,

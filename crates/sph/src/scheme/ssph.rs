@@ -43,6 +43,7 @@ pub struct SsphPair<const D: usize> {
 
 impl<const D: usize> Pairwise<D> for Ssph<'_> {
     type Rec = SsphPair<D>;
+    const SHARE_RECORDS: bool = false;
     const EMPTY: SsphPair<D> = SsphPair {
         f: Vector::<D>::from_array_storage(nalgebra::ArrayStorage([[0.0; D]; 1])),
         e_i: 0.0,
