@@ -94,15 +94,9 @@ impl<const D: usize> Simulation<D> {
             .extend((0..n as u32).filter(|&i| b.end[i as usize] == next));
         // drift everyone; predict v and u to the substep's time (an active particle's to the
         // end of its step, as the global step's predictor). The MUSCL shift of a pair takes
-        // the step its flux is applied over: the active particle's own; an inactive one's
-        // side takes the shortest active step (its own flux comes at its own evaluation).
-        let shortest = self
-            .active
-            .iter()
-            .map(|&i| b.end[i as usize] - b.start[i as usize])
-            .min()
-            .unwrap_or(0) as f64
-            * unit;
+        // the step its flux is applied over, the shorter of its particles' (see `solve_pair`):
+        // an inactive particle's counts as unbounded (its own flux comes at its own
+        // evaluation), so a pair with one takes the active particle's step on both sides.
         let domain = self.domain;
         let (start, end) = (&b.start, &b.end);
         let (x, v, u, vp, up, force, step_len) = (
@@ -130,7 +124,7 @@ impl<const D: usize> Simulation<D> {
                     *up = u[i] + f.dudt * (lag * unit);
                     *len = match end[i] == next {
                         true => (end[i] - start[i]) as f64 * unit,
-                        false => shortest,
+                        false => f64::INFINITY,
                     };
                 })
         });

@@ -80,8 +80,12 @@ fn solve_pair<L: Limiter, const D: usize>(
     let mut first_order = false;
     if L::SECOND_ORDER {
         let (mi, mj) = (&inp.moments[i], &inp.moments[j]);
-        let di = (0.5 * (1.0 - ci * inp.step[i] * inv_r)).clamp(0.0, 0.5);
-        let dj = (0.5 * (1.0 - cj * inp.step[j] * inv_r)).clamp(0.0, 0.5);
+        // one step for both sides, as with the global step: the shorter of the pair's (a
+        // block step's inactive particle counts as unbounded), so that the record is the
+        // same from either side
+        let dt = inp.step[i].min(inp.step[j]);
+        let di = (0.5 * (1.0 - ci * dt * inv_r)).clamp(0.0, 0.5);
+        let dj = (0.5 * (1.0 - cj * dt * inv_r)).clamp(0.0, 0.5);
         let (rho_r, rho_l) = reconstruct(
             lim,
             right.rho,

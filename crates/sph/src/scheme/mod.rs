@@ -177,7 +177,8 @@ pub struct PairInput<'a, const D: usize> {
     pub pairs: &'a PairList,
     pub gamma: f64,
     /// Each particle's step for the MUSCL half-step shift: the step just taken (global steps),
-    /// or its own current step (block steps).
+    /// or its own current step (block steps; unbounded for an inactive particle). A pair's
+    /// shift takes the shorter of its two.
     pub step: &'a [f64],
 }
 
