@@ -233,6 +233,16 @@ where
     I: Iterator<Item = usize>,
 {
     use rayon::prelude::*;
+    // nothing can rise while every bin lies within MAX_GAP of the lowest of `who` (a uniform
+    // flow, all in one bin): one pass over the bins instead of a sweep over the pairs
+    let lowest = who.iter().map(|&i| bin[i]).min().unwrap_or(u8::MAX);
+    if bin
+        .iter()
+        .max()
+        .is_none_or(|&b| b <= lowest.saturating_add(MAX_GAP))
+    {
+        return;
+    }
     loop {
         let seen = &*bin;
         let raised: Vec<(usize, u8)> = who
