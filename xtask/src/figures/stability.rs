@@ -21,6 +21,9 @@ pub struct Bound {
     limiter: Option<String>,
     n: usize,
     t_end: Option<f64>,
+    /// "global" unless the case says "block": a run is held only to the bounds of its own
+    /// stepping.
+    timestep: String,
     max: Vec<(String, f64)>,
     min: Vec<(String, f64)>,
 }
@@ -54,6 +57,7 @@ pub fn bounds(path: &std::path::Path) -> Result<Vec<Bound>> {
                 limiter: s(c, "limiter"),
                 n: c["n"].as_u64()? as usize,
                 t_end: c["t_end"].as_f64(),
+                timestep: s(c, "timestep").unwrap_or_else(|| "global".into()),
                 max: limits(c, "max"),
                 min: limits(c, "min"),
             })
@@ -84,6 +88,7 @@ pub fn verdict(run: &Run, bounds: &[Bound]) -> Verdict {
             && b.limiter == s.limiter
             && b.n == s.n
             && b.t_end.is_none_or(|t| t == s.t_end)
+            && b.timestep == s.timestep
     }) {
         for (k, lim) in &b.max {
             match run.rec.metrics.get(k) {

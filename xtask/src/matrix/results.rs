@@ -161,7 +161,7 @@ pub fn collect(args: CollectArgs) -> Result<ExitCode> {
 }
 
 /// The fixed leading columns of results.csv; metric columns follow, sorted by name.
-pub const FIXED_COLUMNS: [&str; 21] = [
+pub const FIXED_COLUMNS: [&str; 22] = [
     "id",
     "problem",
     "scheme",
@@ -169,6 +169,7 @@ pub const FIXED_COLUMNS: [&str; 21] = [
     "limiter",
     "n",
     "t_end",
+    "timestep",
     "current",
     "git_commit",
     "code_version",
@@ -215,6 +216,7 @@ pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
                     let f = rec.failure.as_ref();
                     row.extend([
                         rec.spec.t_end.to_string(),
+                        c.timestep.to_string(),
                         if r.current { "yes" } else { "no" }.to_string(),
                         rec.git_commit.clone(),
                         rec.code_version.clone(),
@@ -236,6 +238,7 @@ pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
                 }
                 Outcome::Error(msg) => {
                     row.push(c.t_end.map(|t| t.to_string()).unwrap_or_default());
+                    row.push(c.timestep.to_string());
                     row.extend(
                         [
                             "yes", "", "", "", "", "", "", "error", "", "", msg, "", "", "",
