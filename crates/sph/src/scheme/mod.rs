@@ -436,14 +436,7 @@ pub fn pairwise_forces_of<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
                     };
                     scratch.push(rec);
                 }
-                let recs = row
-                    .iter()
-                    .zip(scratch.iter())
-                    .map(|(e, r)| (e, r, e.j as usize > i));
-                Force {
-                    first_order_pairs: flagged,
-                    ..scheme.gather(inp, i, recs)
-                }
+                gather_row(inp, scheme, i, scratch, flagged)
             })
             .collect();
         for (&i, f) in run.iter().zip(got) {
@@ -484,10 +477,21 @@ fn pairwise_force_of<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
             scratch.push(scheme.record(inp, grad, j, &twin).0);
         }
     }
-    let recs = row
-        .iter()
-        .zip(scratch.iter())
-        .map(|(e, r)| (e, r, e.j as usize > i));
+    gather_row(inp, scheme, i, scratch, flagged)
+}
+
+/// i's force from the records of its row in row order (`recs[k]` is entry k's), with the
+/// `flagged` first-order pairs it recorded.
+#[inline(always)]
+fn gather_row<S: Pairwise<D>, const D: usize>(
+    inp: &PairInput<'_, D>,
+    scheme: &S,
+    i: usize,
+    recs: &[S::Rec],
+    flagged: u32,
+) -> Force<D> {
+    let row = inp.pairs.of(i);
+    let recs = row.iter().zip(recs).map(|(e, r)| (e, r, e.j as usize > i));
     Force {
         first_order_pairs: flagged,
         ..scheme.gather(inp, i, recs)
