@@ -260,6 +260,39 @@ pub fn stability_map(ctx: &Ctx) -> Result<Made> {
 mod tests {
     use super::*;
 
+    /// A block run is judged by the block case's bounds, a global run by the global case's
+    /// (the same problem, method and size otherwise).
+    #[test]
+    fn a_run_is_held_to_the_bounds_of_its_own_stepping() {
+        use crate::matrix::tests::{case, record};
+        use sph::{GradientKind, SchemeKind, TimeStepping};
+        let bound = |timestep: &str, max: f64| Bound {
+            problem: "sedov".into(),
+            scheme: "ssph".into(),
+            gradient: "std".into(),
+            limiter: None,
+            n: 12,
+            t_end: None,
+            timestep: timestep.into(),
+            max: vec![("energy_err".into(), max)],
+            min: vec![],
+        };
+        let bounds = [bound("global", 0.003), bound("block", 0.004)];
+        for (ts, want) in [
+            (
+                TimeStepping::Global,
+                Verdict::Inaccurate("energy_err".into()),
+            ),
+            (TimeStepping::Block, Verdict::Ok(true)),
+        ] {
+            let mut c = case("sedov", SchemeKind::Ssph, GradientKind::Std, None, 12);
+            c.timestep = ts;
+            let rec = record(&c, &[("energy_err", 0.0035)], None);
+            let run = crate::figures::data::Run::from_record(Default::default(), rec);
+            assert_eq!(verdict(&run, &bounds), want, "{ts:?}");
+        }
+    }
+
     #[test]
     fn two_significant_digits() {
         assert_eq!(sig2(0.015105), "0.015");

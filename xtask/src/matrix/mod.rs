@@ -19,7 +19,7 @@
 pub mod results;
 pub mod shard;
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;

@@ -10,7 +10,13 @@ use sph::{GradientKind, LimiterKind, SchemeKind, TimeStepping};
 use std::collections::BTreeMap;
 use std::collections::BTreeSet;
 
-fn case(problem: &str, s: SchemeKind, g: GradientKind, l: Option<LimiterKind>, n: usize) -> Case {
+pub(crate) fn case(
+    problem: &str,
+    s: SchemeKind,
+    g: GradientKind,
+    l: Option<LimiterKind>,
+    n: usize,
+) -> Case {
     Case {
         problem: problem.into(),
         scheme: s.into(),
@@ -22,7 +28,11 @@ fn case(problem: &str, s: SchemeKind, g: GradientKind, l: Option<LimiterKind>, n
     }
 }
 
-fn record(c: &Case, metrics: &[(&str, f64)], failure: Option<FailureRecord>) -> RunRecord {
+pub(crate) fn record(
+    c: &Case,
+    metrics: &[(&str, f64)],
+    failure: Option<FailureRecord>,
+) -> RunRecord {
     let totals = sph::Totals {
         mass: 1.0,
         internal: 1.0,
@@ -274,7 +284,8 @@ fn csv_columns_cover_every_metric() {
     use GradientKind::*;
     use SchemeKind::*;
     let a = case("sod", Ssph, Std, None, 400);
-    let b = case("123", Gsph, JIa, Some(LimiterKind::Minmod), 400);
+    let mut b = case("123", Gsph, JIa, Some(LimiterKind::Minmod), 400);
+    b.timestep = TimeStepping::Block;
     let e = case("sod", Disph, IIa, None, 400);
     let rows = vec![
         Row {
@@ -326,6 +337,9 @@ fn csv_columns_cover_every_metric() {
     assert_eq!(get(0, "limiter"), "");
     assert_eq!(get(0, "status"), "ok");
     assert_eq!(get(0, "failure_reason"), "");
+    assert_eq!(get(0, "timestep"), "global");
+    assert_eq!(get(1, "timestep"), "block");
+    assert_eq!(get(2, "timestep"), "global");
     assert_eq!(get(1, "limiter"), "minmod");
     assert_eq!(get(1, "status"), "failed");
     assert_eq!(get(1, "failure_t"), "0.125");
@@ -348,7 +362,7 @@ fn csv_columns_cover_every_metric() {
     let json = results_json(&rows).unwrap();
     let arr = json.as_array().unwrap();
     assert_eq!(arr.len(), 3);
-    assert_eq!(arr[1]["id"], "123-gsph-j-ia-minmod-n400");
+    assert_eq!(arr[1]["id"], "123-gsph-j-ia-minmod-n400-block");
     assert_eq!(arr[1]["failure"]["step"], 77);
     assert_eq!(arr[2]["status"], "error");
     assert_eq!(arr[2]["spec"]["scheme"], "disph");
