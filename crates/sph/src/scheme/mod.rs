@@ -353,23 +353,21 @@ pub fn pairwise_forces_of<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
     let mut place = vec![u32::MAX; pairs.len()];
     let mut from = 0;
     while from < sel.len() {
+        // the run's members and where each one's records start (slot[k])
+        let mut slot = vec![0];
         let mut to = from;
-        let mut entries = 0;
-        while to < sel.len() && (to == from || entries + pairs.of(sel[to] as usize).len() <= budget)
-        {
-            entries += pairs.of(sel[to] as usize).len();
+        while let Some(&i) = sel.get(to) {
+            let end = slot[slot.len() - 1] + pairs.of(i as usize).len();
+            if to > from && end > budget {
+                break;
+            }
+            place[i as usize] = (to - from) as u32;
+            slot.push(end);
             to += 1;
         }
         let run = &sel[from..to];
-        for (k, &i) in run.iter().enumerate() {
-            place[i as usize] = k as u32;
-        }
+        let entries = slot[run.len()];
         recs.resize(entries.max(recs.len()), S::EMPTY);
-        let mut slot = Vec::with_capacity(run.len() + 1);
-        slot.push(0);
-        for &i in run {
-            slot.push(slot.last().unwrap() + pairs.of(i as usize).len());
-        }
         let at = &place;
         let in_run = |j: usize| at[j] != u32::MAX;
         // the records of the pairs of two members, from the lower one's side
