@@ -162,6 +162,14 @@ impl PairList {
             .extend((0..n).map(|i| (self.offsets[i + 1] - self.offsets[i]) as u32));
     }
 
+    /// The entries' buffer, emptied, to be filled and handed back to [`Self::set_rows`]: its
+    /// room is kept across searches (a new buffer per block substep cost page faults).
+    pub fn take_entries(&mut self) -> Vec<Near> {
+        let mut near = std::mem::take(&mut self.near);
+        near.clear();
+        near
+    }
+
     /// Rows for `members` (ascending) with `count[k]` entries each, laid out in `near` in
     /// member order; every other particle of the `n` gets an empty row.
     pub fn set_rows(&mut self, n: usize, members: &[u32], count: &[usize], near: Vec<Near>) {

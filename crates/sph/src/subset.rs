@@ -483,7 +483,8 @@ impl SubsetSearch {
             }
         }
         let own_total: usize = self.own.iter().map(|(v, _)| v.len()).sum();
-        let mut near = Vec::with_capacity(own_total + total);
+        let mut near = out.take_entries();
+        near.reserve(own_total + total);
         let mut count = Vec::with_capacity(members.len());
         let mut s = 0;
         for (own, counts) in &self.own {
@@ -491,6 +492,14 @@ impl SubsetSearch {
             for &c in counts {
                 let a = &own[read..read + c as usize];
                 let b = &one[one_start[s]..one_start[s] + extra[s]];
+                if b.is_empty() {
+                    // the common case: the member's own gather is its whole row
+                    near.extend_from_slice(a);
+                    count.push(a.len());
+                    read += c as usize;
+                    s += 1;
+                    continue;
+                }
                 let (mut p, mut q) = (0, 0);
                 while p < a.len() || q < b.len() {
                     let take_a = q == b.len() || (p < a.len() && a[p].j < b[q].j);
