@@ -192,6 +192,39 @@ impl<const D: usize> CellGrid<D> {
         self.dims.iter().product()
     }
 
+    /// The cell of each particle in the last binning, in particle order.
+    pub(crate) fn cells_of(&self) -> &[u32] {
+        &self.cell_of
+    }
+
+    /// Per cell of the last binning, the centre of its particles' bounding box and how far
+    /// from it they reach: the box's largest half-width plus the largest of their radii (from
+    /// the squared radii of the last search); a negative reach for an empty cell. Any point
+    /// within a particle's radius of it lies within that reach of the centre on every axis.
+    pub(crate) fn cell_reach(&self, out: &mut Vec<(Vector<D>, f64)>) {
+        (0..self.num_cells())
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|c| {
+                let slots = self.cell_start[c] as usize..self.cell_start[c + 1] as usize;
+                if slots.is_empty() {
+                    return (Vector::<D>::zeros(), -1.0);
+                }
+                let (mut lo, mut hi, mut r2) = ([f64::INFINITY; D], [f64::NEG_INFINITY; D], 0.0f64);
+                for (p, &q2) in self.pos[slots.clone()].iter().zip(&self.rad2[slots]) {
+                    for k in 0..D {
+                        lo[k] = lo[k].min(p[k]);
+                        hi[k] = hi[k].max(p[k]);
+                    }
+                    r2 = r2.max(q2);
+                }
+                let centre = Vector::<D>::from_fn(|k, _| 0.5 * (lo[k] + hi[k]));
+                let half = (0..D).fold(0.0f64, |a, k| a.max(0.5 * (hi[k] - lo[k])));
+                (centre, half + r2.sqrt())
+            })
+            .collect_into_vec(out);
+    }
+
     /// Bin particles into the cells [`build_lists`] would use for these radii (to reorder
     /// particle arrays by [`CellGrid::cell_order`], so that the next lists need no sorting),
     /// and keep these cells for the following builds until the next call. Which cells a build

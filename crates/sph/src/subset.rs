@@ -9,8 +9,8 @@
 //! - the one-way pairs, within j's radius but not within i's. A member j has them in its own
 //!   gather (d_ij is the same bits from either side). Any other particle j asks a grid of the
 //!   members, of cells of their median radius, unless a summed-area table of that grid says
-//!   no member lies within its reach, and skips the cells whose members all reach as far as
-//!   it does.
+//!   no member lies within its reach (asked first once for j's whole cell of the full
+//!   search's grid), and skips the cells whose members all reach as far as it does.
 //!
 //! A step whose subset is 1 % of the particles then costs about 1 % of a full search plus a
 //! binning of every particle and a sweep of table lookups. Both parts run in parallel over
@@ -42,6 +42,8 @@ pub struct SubsetSearch {
     slot: Vec<u32>,
     /// Per cell of the members' grid, its members' least radius.
     cell_reach: Vec<f64>,
+    /// Per cell of the full search's grid, whether any member lies within its particles' reach.
+    full_near: Vec<bool>,
     scratch: Vec<f64>,
 }
 
@@ -372,6 +374,17 @@ impl SubsetSearch {
         // has found them in its own gather (r_ij is symmetric bit for bit); another particle
         // asks the members' grid, unless no member lies within its reach.
         self.member_sums.build(&member_cells, &self.members);
+        // Most particles are far from every member: one query per cell of the full search's
+        // grid (about 30 particles in 3D) rules out its particles at once.
+        let mut reach = Vec::new();
+        grid.cell_reach(&mut reach);
+        let sums = &self.member_sums;
+        reach
+            .par_iter()
+            .with_min_len(256)
+            .map(|(centre, r)| *r >= 0.0 && sums.any_near(&member_cells, centre, *r))
+            .collect_into_vec(&mut self.full_near);
+        let (full_near, cell_of) = (&self.full_near, grid.cells_of());
         // a cell whose members all reach as far as j cannot hold a one-way pair of j's
         self.cell_reach.clear();
         self.cell_reach.extend((0..member_cells.count()).map(|c| {
@@ -412,6 +425,9 @@ impl SubsetSearch {
                 for j in c * CHUNK..((c + 1) * CHUNK).min(n) {
                     let rj = radius[j];
                     let sj = slot[j];
+                    if sj == NONE && !full_near[cell_of[j] as usize] {
+                        continue;
+                    }
                     if sj != NONE {
                         let (chunk, k) = (sj as usize / CHUNK, sj as usize % CHUNK);
                         let at = own_at[chunk][k] as usize;
