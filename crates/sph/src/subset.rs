@@ -425,9 +425,6 @@ impl SubsetSearch {
                 for j in c * CHUNK..((c + 1) * CHUNK).min(n) {
                     let rj = radius[j];
                     let sj = slot[j];
-                    if sj == NONE && !full_near[cell_of[j] as usize] {
-                        continue;
-                    }
                     if sj != NONE {
                         let (chunk, k) = (sj as usize / CHUNK, sj as usize % CHUNK);
                         let at = own_at[chunk][k] as usize;
@@ -452,7 +449,7 @@ impl SubsetSearch {
                         }
                         continue;
                     }
-                    if !sums.any_near(&member_cells, &x[j], rj) {
+                    if !full_near[cell_of[j] as usize] || !sums.any_near(&member_cells, &x[j], rj) {
                         continue;
                     }
                     let rj2 = rj * rj;
@@ -511,20 +508,17 @@ impl SubsetSearch {
                 if b.is_empty() {
                     // the common case: the member's own gather is its whole row
                     near.extend_from_slice(a);
-                    count.push(a.len());
-                    read += c as usize;
-                    s += 1;
-                    continue;
-                }
-                let (mut p, mut q) = (0, 0);
-                while p < a.len() || q < b.len() {
-                    let take_a = q == b.len() || (p < a.len() && a[p].j < b[q].j);
-                    if take_a {
-                        near.push(a[p]);
-                        p += 1;
-                    } else {
-                        near.push(b[q]);
-                        q += 1;
+                } else {
+                    let (mut p, mut q) = (0, 0);
+                    while p < a.len() || q < b.len() {
+                        let take_a = q == b.len() || (p < a.len() && a[p].j < b[q].j);
+                        if take_a {
+                            near.push(a[p]);
+                            p += 1;
+                        } else {
+                            near.push(b[q]);
+                            q += 1;
+                        }
                     }
                 }
                 count.push(a.len() + b.len());
