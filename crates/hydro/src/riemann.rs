@@ -10,8 +10,9 @@
 
 use crate::math;
 
-/// Default relative tolerance of the [`star_pu`] iteration.
-pub const STAR_TOL: f64 = 1e-10;
+/// Default tolerance of the [`star_pu`] iteration on the relative error of p* (see
+/// [`star_pu_tol`]): about 4,500 ulp, far below any SPH discretisation error.
+pub const STAR_TOL: f64 = 1e-12;
 /// Maximum number of Newton iterations in [`star_pu_tol`].
 pub const STAR_MAX_ITER: u32 = 100;
 /// Iteration cap of the reference solver used by [`ExactRiemann::new`].
@@ -166,8 +167,8 @@ pub fn star_pu(l: Primitive, c_l: f64, r: Primitive, c_r: f64, gamma: f64) -> (f
     (s.p, s.u)
 }
 
-/// [`star_pu`] with an explicit relative tolerance on the Newton update
-/// (stop when 2|p_new - p|/(p_new + p) < tol), at most [`STAR_MAX_ITER`] iterations.
+/// [`star_pu`] with an explicit tolerance `tol` on the relative error of p*, at most
+/// [`STAR_MAX_ITER`] iterations.
 ///
 /// Algorithm: Toro's adaptive guess (PVRS 4.47 / two-rarefaction 4.46 / two-shock 4.48), then
 /// Newton on f(p) = f_L + f_R + du (concave in p). A two-rarefaction value at or below both
@@ -176,10 +177,16 @@ pub fn star_pu(l: Primitive, c_l: f64, r: Primitive, c_r: f64, gamma: f64) -> (f
 /// rarefaction branches are linear and shock branches convex (gamma <= 5/3), so the y-step never
 /// goes below p* from the right (nor negative) and never beyond p_TR from the left. Plain Newton in p can go negative from the
 /// right and crawls from far left (factor 1 - z in log p per step, slow for gamma near 1).
-/// Stopping on the change gives an error ~tol^2, i.e. round-off, at tol = 1e-10.
+///
+/// Stopping: Newton's error after a step of relative size s is e = R s^2 to leading order, with
+/// R = p |f''| / (2 f'). On a rarefaction branch p |f_K''| / f_K' = 1 - z; on a shock branch,
+/// with x = (p - p_K) / (p + B_K) in [0, 1), it is p / (p + B_K) (1 - 3x/4) / (1 - x/2); both
+/// are at most 1, so R <= 1/2 for the sum, and the iteration stops once s^2 <= tol (error at
+/// most about tol / 2). In a smooth flow the first guess is within ~1e-5 of the root, so one
+/// step is enough, where stopping on the change (|s| < tol) always took one more.
 /// p is floored at `max(p_max 2^-900, f64::MIN_POSITIVE)`. u* (Toro 4.9) uses f_K at the final
-/// iterate through a first-order update from the last evaluation (error O(tol^2)), so no extra
-/// power is evaluated.
+/// iterate through a first-order update from the last evaluation (error O(s^2), as p's), so
+/// no extra power is evaluated.
 ///
 /// Antisymmetry: `star_pu_tol(R', L')` with `R' = (rho_r, -u_r, p_r)`, `L' = (rho_l, -u_l, p_l)`
 /// returns bitwise the same p and the negated u. Every left/right combination is a commutative
@@ -266,7 +273,10 @@ pub fn star_pu_tol(l: Primitive, c_l: f64, r: Primitive, c_r: f64, gamma: f64, t
             p * math::powf((1.0 + z * step).max(0.0), inv_z)
         }
         .max(p_floor);
-        let converged = 2.0 * (p_new - p).abs() < tol * (p_new + p);
+        // Newton's relative error after a relative step s is R s^2, R = p |f''| / (2 f') at
+        // the root; R <= 1/2 on both branches (see the doc comment), so s^2 <= tol leaves at
+        // most about tol / 2. A p held at the floor has converged too.
+        let converged = step * step <= tol || p_new == p;
         if converged || it >= STAR_MAX_ITER {
             let rel = (p_new - p) / p;
             let u = 0.5 * (l.u + r.u) + 0.5 * ((fr + dr * rel) - (fl + dl * rel));
@@ -1329,9 +1339,31 @@ mod tests {
         for i in 0..600 {
             let g = [1.4, 5.0 / 3.0, 1.2][i % 3];
             let (l, r) = (rng.state(10.0, 3.0), rng.state(10.0, 3.0));
-            n_vac += check_agreement(l, r, g, 1e-12) as usize;
+            n_vac += check_agreement(l, r, g, STAR_TOL) as usize;
         }
         assert!(n_vac < 100);
+    }
+
+    /// Neighbours in a smooth flow (relative jumps up to 1e-3 in rho and p, velocity jumps up
+    /// to 1e-3 sound speeds): within the tolerance of the reference, and one Newton step (or
+    /// the two-rarefaction closed form) is enough, the stopping rule's point.
+    #[test]
+    fn star_pu_near_equal_states_take_one_step() {
+        let mut rng = Lcg(77);
+        let mut steps = [0usize; 3];
+        for i in 0..3000 {
+            let g = [1.4, 5.0 / 3.0][i % 2];
+            let l = rng.state(10.0, 3.0);
+            let c = l.sound_speed(g);
+            let mut jump = || 1e-3 * (2.0 * rng.uniform() - 1.0);
+            let (a, b, d) = (jump(), jump(), jump());
+            let r = Primitive::new(l.rho * (1.0 + a), l.u + b * c, l.p * (1.0 + d));
+            check_agreement(l, r, g, STAR_TOL);
+            let s = star_pu_tol(l, c, r, r.sound_speed(g), g, STAR_TOL);
+            steps[(s.iterations as usize).min(2)] += 1;
+        }
+        assert_eq!(steps[2], 0, "solves by iterations 0 / 1 / more: {steps:?}");
+        assert!(steps[0] > 0 && steps[1] > 0, "{steps:?}");
     }
 
     #[test]
@@ -1376,7 +1408,9 @@ mod tests {
 
     #[test]
     fn star_pu_residual_is_zero() {
-        // independent check of the root: f(p*) = 0 with the textbook formulas
+        // independent check of the root with the textbook formulas (Toro 4.6-4.7, 4.37): a
+        // relative error e in p* leaves a residual f(p*) of about e p* f'(p*), so within the
+        // tolerance |f(p*)| <= STAR_TOL p* f'(p*) plus round-off
         let mut rng = Lcg(5);
         for _ in 0..300 {
             let g = 1.4;
@@ -1387,21 +1421,31 @@ mod tests {
                 assert!(2.0 * (cl + cr) / (g - 1.0) <= r.u - l.u);
                 continue;
             }
+            // (f_K(p*), p* f_K'(p*))
             let fk = |k: Primitive, c: f64| {
                 if s.p > k.p {
                     let a = 2.0 / ((g + 1.0) * k.rho);
                     let b = (g - 1.0) / (g + 1.0) * k.p;
-                    (s.p - k.p) * (a / (s.p + b)).sqrt()
+                    let sq = (a / (s.p + b)).sqrt();
+                    let df = sq * (1.0 - (s.p - k.p) / (2.0 * (s.p + b)));
+                    ((s.p - k.p) * sq, s.p * df)
                 } else {
-                    2.0 * c / (g - 1.0) * (math::powf(s.p / k.p, (g - 1.0) / (2.0 * g)) - 1.0)
+                    let q = s.p / k.p;
+                    let f = 2.0 * c / (g - 1.0) * (math::powf(q, (g - 1.0) / (2.0 * g)) - 1.0);
+                    let df = math::powf(q, -(g + 1.0) / (2.0 * g)) / (k.rho * c);
+                    (f, s.p * df)
                 }
             };
-            let (fl, fr) = (fk(l, cl), fk(r, cr));
+            let ((fl, dl), (fr, dr)) = (fk(l, cl), fk(r, cr));
             let scale = fl.abs() + fr.abs() + (r.u - l.u).abs();
-            assert!((fl + fr + r.u - l.u).abs() <= 1e-13 * scale, "{l:?} {r:?}");
+            let allowed = |d: f64| STAR_TOL * d + 1e-13 * scale;
+            assert!(
+                (fl + fr + r.u - l.u).abs() <= allowed(dl + dr),
+                "{l:?} {r:?}"
+            );
             // u* from either side (Toro 4.9)
-            assert!((s.u - (l.u - fl)).abs() <= 1e-13 * scale);
-            assert!((s.u - (r.u + fr)).abs() <= 1e-13 * scale);
+            assert!((s.u - (l.u - fl)).abs() <= allowed(dl), "{l:?} {r:?}");
+            assert!((s.u - (r.u + fr)).abs() <= allowed(dr), "{l:?} {r:?}");
         }
     }
 
