@@ -260,6 +260,10 @@ pub(crate) fn warn_threads(threads: usize, jobs: usize) {
 
 fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     warn_threads(a.threads, 1);
+    if a.threads == 1 {
+        // one simulation on one thread: run its passes on this thread, not handed to a pool
+        sph::pool::adopt_calling_thread();
+    }
     let rec = if let Some(dir) = &a.resume {
         let rec = run::resume(dir, a.threads, true, a.checkpoint_every)?;
         println!("resumed {}", dir.display());

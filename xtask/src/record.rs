@@ -130,6 +130,20 @@ pub struct RunRecord {
     /// matrix with `--jobs` > 1 it is shared by the cases run at once).
     #[serde(default)]
     pub peak_rss_bytes: Option<u64>,
+    /// Where this process's time went (a resumed run's from its resume): `setup` (the initial
+    /// state, less its first evaluation), the solver's phases (SPH: `sph::Phase`: reorder,
+    /// search, density, gradients, forces, integrate, timestep; none for the mesh) and
+    /// `output` (snapshots, series, metrics and their files).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub phase_seconds: BTreeMap<String, PhaseRecord>,
+}
+
+/// Wall seconds of one part of a run, and of them those spent outside the solver's parallel
+/// passes (one thread working, the others idle): with two threads, what did not speed up.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct PhaseRecord {
+    pub seconds: f64,
+    pub serial_seconds: f64,
 }
 
 /// Write `bytes` to `path` through a temporary sibling and a rename, so that readers never see

@@ -777,6 +777,10 @@ fn run_dim<const D: usize>(
     let clock = Instant::now();
     let mut sim = opts.build(problem)?;
     let mut wall = clock.elapsed().as_secs_f64();
+    // this process's set-up (less the first evaluation's solver phases) and output seconds,
+    // for the record's `phase_seconds`
+    let first: f64 = sim.phase_times().iter().map(|(_, t)| t.seconds).sum();
+    let mut own = ((wall - first).max(0.0), 0.0);
     if let Some(c) = &resume {
         ensure!(
             c.header.spec == spec && c.header.solver == sim.kind(),
@@ -798,12 +802,22 @@ fn run_dim<const D: usize>(
         done.paraview = Some(Vec::new());
     }
     // what a second signal records if it ends the process at once
-    let live_record = |sim: &dyn Solver<D>, done: &Progress, wall: f64| {
+    let live_record = |sim: &dyn Solver<D>, done: &Progress, wall: f64, own: (f64, f64)| {
         let metrics = Default::default();
-        record_of(sim, &spec, done, wall, &start_totals, metrics, None, true)
+        record_of(
+            sim,
+            &spec,
+            done,
+            wall,
+            own,
+            &start_totals,
+            metrics,
+            None,
+            true,
+        )
     };
     let live = dirs.as_ref().map(|d| {
-        let rec = live_record(sim.as_ref(), &done, wall);
+        let rec = live_record(sim.as_ref(), &done, wall, own);
         interrupt::Live::begin(d.staging.clone(), d.out.clone(), rec)
     });
     let mut metrics = Default::default();
@@ -888,6 +902,7 @@ fn run_dim<const D: usize>(
             }
             Ok(true) => {}
         }
+        let clock = Instant::now();
         let snap = sim.snapshot();
         for (k, v) in problem.series(&snap, &start) {
             done.series.entry(k).or_default().push((snap.t, v));
@@ -932,8 +947,9 @@ fn run_dim<const D: usize>(
             save(sim.as_ref(), &done, wall)?;
             last_checkpoint = Instant::now();
         }
+        own.1 += clock.elapsed().as_secs_f64();
         if let Some(l) = &live {
-            l.update(live_record(sim.as_ref(), &done, wall));
+            l.update(live_record(sim.as_ref(), &done, wall, own));
         }
     }
     bar.finish_and_clear();
@@ -942,6 +958,7 @@ fn run_dim<const D: usize>(
         &spec,
         &done,
         wall,
+        own,
         &start_totals,
         metrics,
         failure,
@@ -972,14 +989,16 @@ fn run_dim<const D: usize>(
     Ok(record)
 }
 
-/// The record of a run as it stands: `done` its progress, `interrupted` whether it stops
-/// here with a checkpoint to continue from.
+/// The record of a run as it stands: `done` its progress, `(setup, output)` this process's
+/// seconds outside the solver, `interrupted` whether it stops here with a checkpoint to
+/// continue from.
 #[allow(clippy::too_many_arguments)]
 fn record_of<const D: usize>(
     sim: &dyn Solver<D>,
     spec: &RunSpec,
     done: &Progress,
     wall: f64,
+    (setup, output): (f64, f64),
     start_totals: &sph::Totals,
     metrics: problems::Metrics,
     failure: Option<FailureRecord>,
@@ -1049,6 +1068,17 @@ fn record_of<const D: usize>(
             .unwrap_or_default(),
         checkpoint: interrupted.then(|| CHECKPOINT.to_string()),
         peak_rss_bytes: peak_rss_bytes(),
+        phase_seconds: {
+            // set-up and output run on one thread: all of them serial
+            let own = |s: f64| crate::record::PhaseRecord {
+                seconds: s,
+                serial_seconds: s,
+            };
+            let mut m: std::collections::BTreeMap<_, _> = sim.phase_times().into_iter().collect();
+            m.insert("setup".into(), own(setup));
+            m.insert("output".into(), own(output));
+            m
+        },
     }
 }
 

@@ -82,6 +82,11 @@ pub trait Solver<const D: usize> {
     fn updates(&self) -> u64 {
         self.len() as u64 * self.steps()
     }
+    /// Wall seconds of the solver's phases in this process, with their serial part (see
+    /// [`crate::record::PhaseRecord`]); none where the solver does not time them.
+    fn phase_times(&self) -> Vec<(String, crate::record::PhaseRecord)> {
+        Vec::new()
+    }
     /// Series the solver keeps itself (block steps: `active_fraction`, the fraction of the
     /// particles updated per substep, against time).
     fn own_series(&self) -> Vec<(String, Vec<(f64, f64)>)> {
@@ -135,6 +140,18 @@ impl<const D: usize> Solver<D> for Simulation<D> {
         // the evaluation at t = 0 is not a step's
         let c = Simulation::counters(self);
         c.updates.saturating_sub(Simulation::len(self) as u64)
+    }
+    fn phase_times(&self) -> Vec<(String, crate::record::PhaseRecord)> {
+        Simulation::phase_times(self)
+            .into_iter()
+            .map(|(p, t)| {
+                let r = crate::record::PhaseRecord {
+                    seconds: t.seconds,
+                    serial_seconds: t.serial_seconds,
+                };
+                (p.name().to_string(), r)
+            })
+            .collect()
     }
     fn own_series(&self) -> Vec<(String, Vec<(f64, f64)>)> {
         match self.blocks() {

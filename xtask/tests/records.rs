@@ -925,6 +925,65 @@ fn too_many_threads_warn_and_the_per_core_figure_uses_the_cores_there_are() {
     assert!((per_core * cores as f64 / total - 1.0).abs() < 1e-9);
 }
 
+/// run.json's `phase_seconds` accounts for the solver's wall time: set-up plus the solver's
+/// phases are the recorded `wall_seconds` (only the driver's loop between steps is in
+/// neither), each phase's serial part is within it, and output is the harness's own.
+#[test]
+fn phase_seconds_account_for_the_run_time() {
+    let d = scratch("phases");
+    for threads in ["1", "2"] {
+        let o = run(
+            &[
+                "run",
+                "sod",
+                "--n",
+                "400",
+                "--threads",
+                threads,
+                "--out",
+                "D",
+                "--force",
+            ],
+            &d,
+        );
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        let rec = record(&d.join("D"));
+        let phases = rec["phase_seconds"].as_object().unwrap();
+        let names: Vec<&str> = phases.keys().map(|k| k.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "density",
+                "forces",
+                "gradients",
+                "integrate",
+                "output",
+                "reorder",
+                "search",
+                "setup",
+                "timestep"
+            ]
+        );
+        let mut solver = 0.0;
+        for (name, t) in phases {
+            let (all, serial) = (
+                t["seconds"].as_f64().unwrap(),
+                t["serial_seconds"].as_f64().unwrap(),
+            );
+            assert!(all >= 0.0 && serial >= 0.0 && serial <= all, "{name}: {t}");
+            if name != "output" {
+                solver += all;
+            }
+        }
+        assert!(phases["forces"]["seconds"].as_f64().unwrap() > 0.0);
+        let wall = rec["wall_seconds"].as_f64().unwrap();
+        assert!(
+            solver <= wall * 1.001 && solver >= 0.9 * wall - 0.02,
+            "threads {threads}: phases {solver} s against wall {wall} s"
+        );
+    }
+}
+
 #[test]
 fn paths_and_the_recorded_commit_do_not_depend_on_the_working_directory() {
     let d = scratch("paths");

@@ -248,6 +248,11 @@ impl<const D: usize> Mesh<D> {
         let dx = Vector::<D>::from_fn(|d, _| size[d] / cells[d] as f64);
         let pool = match cfg.threads {
             0 => None,
+            // one thread asked for on the sole worker of the caller's pool: run in place, with
+            // no hand-off per pass (as `sph::pool::Pool`)
+            1 if rayon::current_thread_index().is_some() && rayon::current_num_threads() == 1 => {
+                None
+            }
             k => Some(Arc::new(
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(k)

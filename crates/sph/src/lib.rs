@@ -16,6 +16,7 @@ pub mod kernel;
 pub mod limiter;
 pub mod neighbours;
 pub mod particles;
+pub mod pool;
 pub mod rng;
 pub mod scheme;
 pub mod smoothing;

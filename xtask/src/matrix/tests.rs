@@ -69,6 +69,7 @@ pub(crate) fn record(
         paraview: vec![],
         checkpoint: None,
         peak_rss_bytes: None,
+        phase_seconds: Default::default(),
     }
 }
 

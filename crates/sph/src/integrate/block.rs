@@ -26,6 +26,7 @@ impl<const D: usize> Simulation<D> {
     /// Plan the next cycle at a synchronisation point, up to the horizon, and give every
     /// particle the opening half kick of its first step.
     pub(super) fn plan_cycle(&mut self) -> Result<(), FailureReason> {
+        self.enter(super::Phase::Timestep);
         if !self.rows_valid {
             // the limiter needs every particle's neighbours at the current h
             let geo = crate::smoothing::Geometry::new(&self.x, &self.domain);
@@ -61,6 +62,7 @@ impl<const D: usize> Simulation<D> {
             });
         }
         let all: Vec<u32> = (0..self.x.len() as u32).collect();
+        self.enter(super::Phase::Integrate);
         self.open(&all);
         Ok(())
     }
@@ -84,6 +86,7 @@ impl<const D: usize> Simulation<D> {
             // a caller that steps without the driver's horizon: plan to the next step only
             self.plan_cycle()?;
         }
+        self.enter(super::Phase::Integrate);
         let b = self.blocks.as_ref().expect("block steps");
         let next = b.next_end();
         let unit = b.unit();
@@ -134,6 +137,7 @@ impl<const D: usize> Simulation<D> {
         let evaluated = self.evaluate_some(&active);
         self.active = active;
         evaluated?;
+        self.enter(super::Phase::Integrate);
         // closing half kicks of the steps that ended
         let b = self.blocks.as_ref().expect("block steps");
         let half = 0.5 * unit;
@@ -154,6 +158,7 @@ impl<const D: usize> Simulation<D> {
             self.active = active;
             return self.check_state("velocity", false);
         }
+        self.timing.enter(super::Phase::Timestep, &self.pool);
         let pairs = &self.pairs;
         let neighbours = |i: usize| pairs.of(i).iter().map(|e| e.j as usize);
         let dt_want = &self.dt_want;
@@ -163,6 +168,7 @@ impl<const D: usize> Simulation<D> {
             .map_err(|i| FailureReason::TimestepCollapse {
                 dt: self.dt_want.get(i).copied().unwrap_or(0.0),
             })?;
+        self.enter(super::Phase::Integrate);
         self.open(&active);
         // a woken particle's opening kick was for its longer step: take back the difference
         for (j, cut) in woken {
@@ -189,6 +195,7 @@ impl<const D: usize> Simulation<D> {
         self.counters.evaluations += 1;
         self.counters.updates += active.len() as u64;
         self.rows_valid = false;
+        self.enter(super::Phase::Timestep);
         for &i in active {
             let i = i as usize;
             let f = self.force[i];

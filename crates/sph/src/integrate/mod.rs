@@ -6,6 +6,7 @@ mod block;
 use hydro::math;
 use rayon::prelude::*;
 use std::ops::ControlFlow;
+use std::time::Instant;
 
 use hydro::{Element, Failure, FailureReason, Status, Stepper};
 
@@ -23,6 +24,7 @@ use crate::kernel::{Kernel, ball_factor, with_kernel};
 use crate::limiter::{FirstOrder, Minmod, Superbee, VanAlbada, VanLeer};
 use crate::neighbours::CellGrid;
 use crate::particles::{Particles, Snapshot};
+use crate::pool::Pool;
 use crate::scheme::disph::Disph;
 use crate::scheme::gsph::{Gsph, GsphPair};
 use crate::scheme::ssph::{Ssph, SsphPair};
@@ -58,6 +60,60 @@ fn relabel(reason: FailureReason, id: &[u32]) -> FailureReason {
         },
         r @ FailureReason::TimestepCollapse { .. } => r,
     }
+}
+
+/// The parts of the solver's time, to find where a run's time goes and which part does not
+/// speed up with more threads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Sorting the particles by cell (every `REORDER_EVERY` full evaluations).
+    Reorder,
+    /// Cell grid and candidate neighbour rows (full or subset search, re-searches included).
+    Search,
+    /// First guesses of h, the h solve with the density sums, storing its results, the
+    /// inactive particles' equation of state, and dropping the pairs that do not interact.
+    Density,
+    /// Per-particle moments: IA matrices, MUSCL slopes, the Balsara switch.
+    Gradients,
+    /// Pair records and the force gathers.
+    Forces,
+    /// Kicks, drifts, predictions and the state checks.
+    Integrate,
+    /// The next step: the global minimum, or the block hierarchy's planning and rebinning.
+    Timestep,
+}
+
+impl Phase {
+    pub const ALL: [Phase; 7] = [
+        Phase::Reorder,
+        Phase::Search,
+        Phase::Density,
+        Phase::Gradients,
+        Phase::Forces,
+        Phase::Integrate,
+        Phase::Timestep,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Reorder => "reorder",
+            Phase::Search => "search",
+            Phase::Density => "density",
+            Phase::Gradients => "gradients",
+            Phase::Forces => "forces",
+            Phase::Integrate => "integrate",
+            Phase::Timestep => "timestep",
+        }
+    }
+}
+
+/// Wall time of one [`Phase`] in this process: in all, and the part spent outside the thread
+/// pool's parallel passes (the calling thread alone, the other threads idle). Not part of the
+/// state: a resumed run counts from its resume.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct PhaseTime {
+    pub seconds: f64,
+    pub serial_seconds: f64,
 }
 
 /// Work counters of a run.
@@ -160,7 +216,7 @@ pub struct Simulation<const D: usize> {
     n_ngb: f64,
     gamma: f64,
     domain: Domain<D>,
-    pool: rayon::ThreadPool,
+    pool: Pool,
     threads: usize,
     // evolved state (v, u hold the half-step values between the two kicks)
     x: Vec<Vector<D>>,
@@ -230,6 +286,35 @@ pub struct Simulation<const D: usize> {
     /// Whether `pairs` holds every particle's interacting neighbours at the current positions
     /// and h (false after a restore: the block planner's limiter then rebuilds them).
     rows_valid: bool,
+    timing: Timing,
+}
+
+/// Time per phase ([`Phase::ALL`]'s order), and the phase being timed: since when, and the
+/// pool's pass seconds then.
+#[derive(Default)]
+struct Timing {
+    phases: [PhaseTime; Phase::ALL.len()],
+    clock: Option<(Phase, Instant, f64)>,
+}
+
+impl Timing {
+    /// Charge the time since the last phase change to that phase, and time `p` from now.
+    fn enter(&mut self, p: Phase, pool: &Pool) {
+        self.stop(pool);
+        self.clock = Some((p, Instant::now(), pool.pass_seconds()));
+    }
+
+    /// Charge the time since the last phase change to that phase, and stop timing (the
+    /// caller's own time is not the solver's).
+    fn stop(&mut self, pool: &Pool) {
+        if let Some((q, t0, pass0)) = self.clock.take() {
+            let wall = t0.elapsed().as_secs_f64();
+            let pass = pool.pass_seconds() - pass0;
+            let t = &mut self.phases[q as usize];
+            t.seconds += wall;
+            t.serial_seconds += (wall - pass).max(0.0);
+        }
+    }
 }
 
 impl<const D: usize> Simulation<D> {
@@ -253,10 +338,7 @@ impl<const D: usize> Simulation<D> {
         if n > u32::MAX as usize {
             return Err(ConfigError::State("too many particles".into()));
         }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(cfg.threads)
-            .build()
-            .map_err(|e| ConfigError::ThreadPool(e.to_string()))?;
+        let pool = Pool::new(cfg.threads).map_err(|e| ConfigError::ThreadPool(e.to_string()))?;
         let threads = pool.current_num_threads();
         // first guess of h from the mean number density where none is given
         let mean_h = math::powf(
@@ -320,12 +402,14 @@ impl<const D: usize> Simulation<D> {
             subset: SubsetSearch::default(),
             horizon: f64::INFINITY,
             rows_valid: false,
+            timing: Timing::default(),
         };
         for x in &mut sim.x {
             sim.domain.wrap(x);
         }
-        sim.evaluate()
-            .map_err(|r| ConfigError::State(format!("initial state: {r}")))?;
+        let first = sim.evaluate();
+        sim.stop_clock();
+        first.map_err(|r| ConfigError::State(format!("initial state: {r}")))?;
         Ok(sim)
     }
 
@@ -347,6 +431,25 @@ impl<const D: usize> Simulation<D> {
 
     pub fn threads(&self) -> usize {
         self.threads
+    }
+
+    /// Wall time of each phase in this process (see [`PhaseTime`]), in [`Phase::ALL`]'s order.
+    pub fn phase_times(&self) -> Vec<(Phase, PhaseTime)> {
+        Phase::ALL.into_iter().zip(self.timing.phases).collect()
+    }
+
+    /// Whether the parallel passes run on the calling thread (one thread, see [`Pool`]).
+    pub fn runs_in_place(&self) -> bool {
+        self.pool.in_place()
+    }
+
+    /// Time the phase `p` from now (see [`Timing::enter`]).
+    fn enter(&mut self, p: Phase) {
+        self.timing.enter(p, &self.pool);
+    }
+
+    fn stop_clock(&mut self) {
+        self.timing.stop(&self.pool);
     }
 
     pub fn counters(&self) -> Counters {
@@ -569,6 +672,7 @@ impl<const D: usize> Simulation<D> {
 
     /// Leap-frog in kick-drift-kick form with a predictor for velocity-dependent forces.
     fn kdk(&mut self, dt: f64) -> Result<(), FailureReason> {
+        self.enter(Phase::Integrate);
         let domain = self.domain;
         let half = 0.5 * dt;
         // elementwise, so in parallel
@@ -596,6 +700,7 @@ impl<const D: usize> Simulation<D> {
         });
         self.check_state("position", true)?;
         self.evaluate()?;
+        self.enter(Phase::Integrate);
         let (v, u, force) = (&mut self.v, &mut self.u, &self.force);
         self.pool.install(|| {
             (v, u, force)
@@ -662,6 +767,7 @@ impl<const D: usize> Simulation<D> {
                 .is_none_or(|at| self.step >= at + REORDER_EVERY),
         };
         if due && self.reordered_at != Some(self.step) {
+            self.enter(Phase::Reorder);
             self.reorder();
             self.reordered_at = Some(self.step);
         }
@@ -671,6 +777,7 @@ impl<const D: usize> Simulation<D> {
         self.counters.evaluations += 1;
         self.counters.updates += self.x.len() as u64;
         self.rows_valid = true;
+        self.enter(Phase::Timestep);
         let mut dt = f64::INFINITY;
         for i in 0..self.x.len() {
             let Force { a, dudt, vsig, .. } = self.force[i];
@@ -742,6 +849,7 @@ impl<const D: usize> Simulation<D> {
         kernel: K,
         sel: Option<&[u32]>,
     ) -> Result<(), FailureReason> {
+        self.enter(Phase::Density);
         let rmax = self.domain.max_periodic_radius();
         let n = self.x.len();
         self.reset_search();
@@ -777,6 +885,7 @@ impl<const D: usize> Simulation<D> {
                     ),
                 });
             }
+            self.enter(Phase::Search);
             let geo = Geometry::new(&self.x, &self.domain);
             let (grid, pairs, search) = (&mut self.grid, &mut self.pairs, &self.search);
             match sel {
@@ -788,6 +897,7 @@ impl<const D: usize> Simulation<D> {
                 }
                 _ => self.pool.install(|| pairs.search(grid, &geo, search)),
             }
+            self.timing.enter(Phase::Density, &self.pool);
             let (m, up, vp, kernel) = (&self.m, &self.up, &self.vp, &kernel);
             let inp = DensityInput {
                 m,
@@ -970,6 +1080,7 @@ impl<const D: usize> Simulation<D> {
     /// [`Self::gradients`] with the run's kernel, for every particle or only for those of
     /// `sel` (the others keep theirs).
     fn gradients_with<K: Kernel>(&mut self, kernel: K, sel: Option<&[u32]>) {
+        self.enter(Phase::Gradients);
         let ia = match self.cfg.gradient {
             GradientKind::Std => TauWeights::Kernel,
             GradientKind::JIa => TauWeights::Neighbour,
@@ -1061,7 +1172,9 @@ impl<const D: usize> Simulation<D> {
 
     /// Redo the whole evaluation (neighbours, h, density, forces) at the current state.
     pub fn recompute(&mut self) -> Result<(), FailureReason> {
-        self.evaluate()
+        let done = self.evaluate();
+        self.stop_clock();
+        done
     }
 
     /// Redo only the force pass on the current neighbour lists and densities; returns the
@@ -1069,6 +1182,7 @@ impl<const D: usize> Simulation<D> {
     pub fn recompute_forces(&mut self) -> u64 {
         let before = self.counters.pairs;
         self.forces();
+        self.stop_clock();
         self.counters.pairs - before
     }
 
@@ -1079,6 +1193,7 @@ impl<const D: usize> Simulation<D> {
     /// [`Self::forces`] with the run's kernel, for every particle or only for those of `sel`
     /// (ascending; the others keep their last force).
     fn forces_with<K: Kernel>(&mut self, kernel: K, sel: Option<&[u32]>) {
+        self.enter(Phase::Forces);
         if self.blocks.is_none() {
             self.step_len.clear();
             self.step_len.resize(self.x.len(), self.dt_last);
@@ -1238,15 +1353,18 @@ impl<const D: usize> Stepper for Simulation<D> {
             None => self.kdk(dt),
             Some(_) => self.block_step(),
         };
+        self.stop_clock();
         done.map_err(|r| relabel(r, &self.id))
     }
 
     fn set_horizon(&mut self, target: f64) -> Result<(), FailureReason> {
         self.horizon = target;
-        match &self.blocks {
+        let planned = match &self.blocks {
             Some(b) if !b.planned => self.plan_cycle().map_err(|r| relabel(r, &self.id)),
             _ => Ok(()),
-        }
+        };
+        self.stop_clock();
+        planned
     }
 
     fn set_clock(&mut self, t: f64, steps: u64) {
@@ -1279,7 +1397,7 @@ fn balsara_of<const D: usize>(g: &Matrix<D>, c: f64, h: f64) -> f64 {
 /// Run one scheme's gather over every particle on the pool (output in particle order), or over
 /// the particles of `sel` only (the others' entries untouched).
 fn run_gather<S: Scheme<D>, G: PairGradient<D>, const D: usize>(
-    pool: &rayon::ThreadPool,
+    pool: &Pool,
     inp: &PairInput<'_, D>,
     scheme: &S,
     grad: &G,
@@ -1309,7 +1427,7 @@ fn run_gather<S: Scheme<D>, G: PairGradient<D>, const D: usize>(
 /// record window ([`pairwise_forces`]), or the particles of `sel` only, from their own rows
 /// ([`pairwise_forces_of`]), bit for bit alike.
 fn run_pairwise<S: crate::scheme::Pairwise<D>, G: PairGradient<D>, const D: usize>(
-    pool: &rayon::ThreadPool,
+    pool: &Pool,
     inp: &PairInput<'_, D>,
     scheme: &S,
     grad: &G,

@@ -251,7 +251,7 @@ pub trait Pairwise<const D: usize>: Sync {
 /// s - 1's gathers. The records of the blocks a gather can still need stay in the ring; a
 /// gather recomputes those that left it (counted in [`Force::recomputed_pairs`]).
 pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
-    pool: &rayon::ThreadPool,
+    pool: &crate::pool::Pool,
     inp: &PairInput<'_, D>,
     scheme: &S,
     grad: &G,

@@ -159,6 +159,21 @@ fn results_independent_of_thread_count() {
     };
     let (a, b) = (run(1), run(2));
     assert_eq!(a, b, "1 and 2 threads must agree bit for bit");
+    // one thread run in place on a thread that is its own pool's only worker (as `xtask run
+    // --threads 1` sets up its main thread), with no hand-off
+    let c = std::thread::spawn(move || {
+        let _own = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .use_current_thread()
+            .build()
+            .unwrap();
+        assert!(sph::pool::Pool::new(1).unwrap().in_place());
+        run(1)
+    })
+    .join()
+    .unwrap();
+    assert_eq!(a, c, "in place and on a pool must agree bit for bit");
+    assert!(!sph::pool::Pool::new(1).unwrap().in_place());
 }
 
 /// A short 2D SSPH run keeps the total momentum to round-off with every kernel.
