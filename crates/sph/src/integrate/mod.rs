@@ -778,17 +778,28 @@ impl<const D: usize> Simulation<D> {
         self.counters.updates += self.x.len() as u64;
         self.rows_valid = true;
         self.enter(Phase::Timestep);
-        let mut dt = f64::INFINITY;
-        for i in 0..self.x.len() {
-            let Force { a, dudt, vsig, .. } = self.force[i];
-            if !(a.iter().all(|c| c.is_finite()) && dudt.is_finite()) {
-                return Err(FailureReason::NonFinite {
-                    field: "force",
-                    at: Element::Particle(i),
-                });
-            }
-            dt = dt.min(self.h[i] / vsig);
-            self.dt_want[i] = self.cfg.cfl * (self.h[i] / vsig);
+        let (force, h, dt_want, cfl) = (&self.force, &self.h, &mut self.dt_want, self.cfg.cfl);
+        let finite = |f: &Force<D>| f.a.iter().all(|c| c.is_finite()) && f.dudt.is_finite();
+        // the first bad force (as in order); then the minimum, which is exact in any order
+        let (bad, dt) = self.pool.install(|| {
+            let bad = force.par_iter().with_min_len(1024).position_first(|f| !finite(f));
+            let dt = force
+                .par_iter()
+                .zip(h)
+                .zip(dt_want)
+                .with_min_len(1024)
+                .map(|((f, &h), want)| {
+                    *want = cfl * (h / f.vsig);
+                    h / f.vsig
+                })
+                .reduce(|| f64::INFINITY, f64::min);
+            (bad, dt)
+        });
+        if let Some(i) = bad {
+            return Err(FailureReason::NonFinite {
+                field: "force",
+                at: Element::Particle(i),
+            });
         }
         self.dt_next = self.cfg.cfl * dt;
         Ok(())
@@ -968,26 +979,86 @@ impl<const D: usize> Simulation<D> {
             self.counters.researches += attempt;
             let keep_f = S::keeps_gradh(&self.cfg);
             let first = self.counters.evaluations == 0;
-            for (k, &Solved { o, balsara }) in results.iter().enumerate() {
-                let i = at(k);
-                self.counters.h_iterations += o.d.iterations as u64;
-                if !(o.rho > 0.0) {
-                    return Err(FailureReason::NonPositiveDensity {
-                        at: Element::Particle(i),
-                        value: o.rho,
+            // the first non-positive density (as in order), and the h iterations up to it
+            let bad = self.pool.install(|| {
+                results
+                    .par_iter()
+                    .with_min_len(1024)
+                    .position_first(|s| !(s.o.rho > 0.0))
+            });
+            let counted = bad.map_or(results.len(), |k| k + 1);
+            self.counters.h_iterations += self.pool.install(|| {
+                results[..counted]
+                    .par_iter()
+                    .with_min_len(1024)
+                    .map(|s| s.o.d.iterations as u64)
+                    .sum::<u64>()
+            });
+            if let Some(k) = bad {
+                return Err(FailureReason::NonPositiveDensity {
+                    at: Element::Particle(at(k)),
+                    value: results[k].o.rho,
+                });
+            }
+            // one particle's solution into its fields: h_prev, h, rho, f, Gamma, q, p, c, Balsara
+            type Fields<'a> = (
+                &'a mut f64,
+                &'a mut f64,
+                &'a mut f64,
+                &'a mut f64,
+                &'a mut f64,
+                &'a mut f64,
+                &'a mut f64,
+                &'a mut f64,
+                &'a mut f64,
+            );
+            let put = |s: &Solved, up: f64, (hp, h, rho, f, dg, q, p, c, b): Fields<'_>| {
+                let o = &s.o;
+                // the first solve's start is a guess of the scene, not a trend
+                *hp = if first { o.d.h } else { *h };
+                *h = o.d.h;
+                *rho = o.rho;
+                *f = if keep_f { o.f } else { 1.0 };
+                *dg = if keep_f { o.disph_gamma } else { 0.0 };
+                *q = o.q;
+                *p = S::pressure(gamma, o, up);
+                *c = S::sound_speed(gamma, up);
+                if fused_balsara {
+                    *b = s.balsara;
+                }
+            };
+            let all = (
+                &mut self.h_prev,
+                &mut self.h,
+                &mut self.rho,
+                &mut self.f,
+                &mut self.disph_gamma,
+                &mut self.q,
+                &mut self.p,
+                &mut self.c,
+                &mut self.balsara,
+            );
+            match sel {
+                None => {
+                    let (dens, up) = (&self.dens, &self.up);
+                    self.pool.install(|| {
+                        (dens, up, all).into_par_iter().with_min_len(1024).for_each(
+                            |(s, &up, (hp, h, rho, f, dg, q, p, c, b))| {
+                                put(s, up, (hp, h, rho, f, dg, q, p, c, b))
+                            },
+                        )
                     });
                 }
-                // the first solve's start is a guess of the scene, not a trend
-                self.h_prev[i] = if first { o.d.h } else { self.h[i] };
-                self.h[i] = o.d.h;
-                self.rho[i] = o.rho;
-                self.f[i] = if keep_f { o.f } else { 1.0 };
-                self.disph_gamma[i] = if keep_f { o.disph_gamma } else { 0.0 };
-                self.q[i] = o.q;
-                self.p[i] = S::pressure(gamma, &o, self.up[i]);
-                self.c[i] = S::sound_speed(gamma, self.up[i]);
-                if fused_balsara {
-                    self.balsara[i] = balsara;
+                Some(sel) => {
+                    let (hp, h, rho, f, dg, q, p, c, b) = all;
+                    for (s, &i) in picked.iter().zip(sel) {
+                        let i = i as usize;
+                        let fields = (
+                            &mut hp[i], &mut h[i], &mut rho[i], &mut f[i], &mut dg[i], &mut q[i],
+                            &mut p[i], &mut c[i], &mut b[i],
+                        );
+                        put(s, self.up[i], fields);
+                    }
                 }
             }
             if let Some(sel) = sel {
@@ -1044,12 +1115,16 @@ impl<const D: usize> Simulation<D> {
     /// First guesses of h (the last h times its last step-to-step ratio, bounded) and the
     /// search radii around them.
     fn reset_search(&mut self) {
-        for i in 0..self.h.len() {
-            let (h, hp) = (self.h[i], self.h_prev[i]);
-            let g = h * (h / hp).clamp(1.0 / MAX_GROWTH, MAX_GROWTH);
-            self.h_guess[i] = g;
-            self.search[i] = SEARCH_FACTOR * g;
-        }
+        let all = (&self.h, &self.h_prev, &mut self.h_guess, &mut self.search);
+        self.pool.install(|| {
+            all.into_par_iter()
+                .with_min_len(1024)
+                .for_each(|(&h, &hp, guess, search)| {
+                    let g = h * (h / hp).clamp(1.0 / MAX_GROWTH, MAX_GROWTH);
+                    *guess = g;
+                    *search = SEARCH_FACTOR * g;
+                })
+        });
     }
 
     /// Drop the candidates that do not interact at the solved h (r >= max(h_i, h_j)): every
@@ -1162,11 +1237,20 @@ impl<const D: usize> Simulation<D> {
             self.counters.ia_fallback_particles += bad;
             self.counters.ia_fallback_steps += (bad > 0) as u64;
         }
-        for i in done() {
-            self.balsara[i] = match balsara {
-                true => balsara_of(&self.moments[i].grad_v, self.c[i], self.h[i]),
-                false => 1.0,
-            };
+        let (moments, c, h) = (&self.moments, &self.c, &self.h);
+        let switch = |i: usize| match balsara {
+            true => balsara_of(&moments[i].grad_v, c[i], h[i]),
+            false => 1.0,
+        };
+        match sel {
+            None => self.pool.install(|| {
+                self.balsara
+                    .par_iter_mut()
+                    .enumerate()
+                    .with_min_len(1024)
+                    .for_each(|(i, b)| *b = switch(i))
+            }),
+            Some(_) => done().for_each(|i| self.balsara[i] = switch(i)),
         }
     }
 
@@ -1220,14 +1304,20 @@ impl<const D: usize> Simulation<D> {
             beta: self.cfg.beta,
         };
         let beta = self.cfg.beta;
-        for (s, &h) in self.kscale.iter_mut().zip(&self.h) {
-            *s = kernel_scale::<_, D>(&kernel, h);
-        }
-        let kscale = &self.kscale;
+        let (kscale, h) = (&mut self.kscale, &self.h);
         let (f, p, rho, terms) = (&self.f, &self.p, &self.rho, &mut self.terms);
-        with_formulation!(self.cfg.scheme, |S| {
-            <S as Formulation<D>>::pair_factors(f, p, rho, terms)
+        let scheme = self.cfg.scheme;
+        self.pool.install(|| {
+            kscale
+                .par_iter_mut()
+                .zip(h)
+                .with_min_len(1024)
+                .for_each(|(s, &h)| *s = kernel_scale::<_, D>(&kernel, h));
+            with_formulation!(scheme, |S| {
+                <S as Formulation<D>>::pair_factors(f, p, rho, terms)
+            });
         });
+        let kscale = &self.kscale;
         let terms = &self.terms;
         let (pool, out) = (&self.pool, &mut self.force);
         // one match per pass (and one on the kernel in `forces`); each arm runs a loop
@@ -1279,15 +1369,32 @@ impl<const D: usize> Simulation<D> {
             (SchemeKind::Gsph, Some(LimiterKind::VanLeer) | None) => gsph!(VanLeer),
             (SchemeKind::Gsph, Some(LimiterKind::Superbee)) => gsph!(Superbee),
         }
-        let mut count = |f: &Force<D>| {
-            self.counters.pairs += f.pairs as u64;
-            self.counters.first_order_pairs += f.first_order_pairs as u64;
-            self.counters.recomputed_pairs += f.recomputed_pairs as u64;
+        // integer sums: the same in any order
+        let count = |f: &Force<D>| {
+            [
+                f.pairs as u64,
+                f.first_order_pairs as u64,
+                f.recomputed_pairs as u64,
+            ]
         };
-        match sel {
-            None => self.force.iter().for_each(count),
-            Some(sel) => sel.iter().for_each(|&i| count(&self.force[i as usize])),
-        }
+        let add = |a: [u64; 3], b: [u64; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
+        let force = &self.force;
+        let [pairs, first_order, recomputed] = match sel {
+            None => self.pool.install(|| {
+                force
+                    .par_iter()
+                    .with_min_len(1024)
+                    .map(count)
+                    .reduce(|| [0; 3], add)
+            }),
+            Some(sel) => sel
+                .iter()
+                .map(|&i| count(&force[i as usize]))
+                .fold([0; 3], add),
+        };
+        self.counters.pairs += pairs;
+        self.counters.first_order_pairs += first_order;
+        self.counters.recomputed_pairs += recomputed;
     }
 
     /// Current fields in the particles' original order; p is the scheme's pressure of the

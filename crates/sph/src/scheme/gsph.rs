@@ -10,6 +10,7 @@
 //! Every pair term is bitwise antisymmetric: the reconstruction, the limiters and the
 //! Riemann solver all map (i, j) to (j, i) by exact negations.
 
+use rayon::prelude::*;
 use super::{Force, Formulation, PairInput, Pairwise, gradh_under_gradient};
 use crate::config::SolverConfig;
 use crate::domain::Vector;
@@ -48,8 +49,11 @@ impl<L, const D: usize> Formulation<D> for Gsph<'_, L> {
 
     /// f / rho^2, the per-particle factor of G_ij.
     fn pair_factors(f: &[f64], _p: &[f64], rho: &[f64], out: &mut Vec<f64>) {
-        out.clear();
-        out.extend((0..rho.len()).map(|i| f[i] / (rho[i] * rho[i])));
+        (0..rho.len())
+            .into_par_iter()
+            .with_min_len(1024)
+            .map(|i| f[i] / (rho[i] * rho[i]))
+            .collect_into_vec(out);
     }
 }
 

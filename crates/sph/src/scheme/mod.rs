@@ -83,7 +83,8 @@ pub trait Formulation<const D: usize> {
     fn keeps_gradh(cfg: &SolverConfig) -> bool;
 
     /// The per-particle factor of the pair terms from the grad-h factors, pressures and
-    /// densities, once per evaluation (empty where the scheme has none).
+    /// densities, once per evaluation (empty where the scheme has none); a parallel pass, run
+    /// on the caller's pool.
     fn pair_factors(f: &[f64], p: &[f64], rho: &[f64], out: &mut Vec<f64>);
 
     /// Ideal-gas sound speed.

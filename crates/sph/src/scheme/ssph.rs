@@ -1,6 +1,7 @@
 //! Standard SPH, density-energy formulation with grad-h terms (Springel & Hernquist 2002;
 //! physics.md §2.1) and signal-velocity viscosity with the Balsara switch.
 
+use rayon::prelude::*;
 use super::{Force, Formulation, PairInput, Pairwise, Viscosity, gradh_under_gradient};
 use crate::config::SolverConfig;
 use crate::domain::Vector;
@@ -24,8 +25,11 @@ impl<const D: usize> Formulation<D> for Ssph<'_> {
 
     /// f P / rho^2.
     fn pair_factors(f: &[f64], p: &[f64], rho: &[f64], out: &mut Vec<f64>) {
-        out.clear();
-        out.extend((0..rho.len()).map(|i| f[i] * p[i] / (rho[i] * rho[i])));
+        (0..rho.len())
+            .into_par_iter()
+            .with_min_len(1024)
+            .map(|i| f[i] * p[i] / (rho[i] * rho[i]))
+            .collect_into_vec(out);
     }
 }
 
