@@ -10,6 +10,7 @@
 use anyhow::{Context, Result, bail, ensure};
 use ndarray::Array1;
 use ndarray_npy::{NpzReader, NpzWriter};
+use rayon::prelude::*;
 use std::io::{Cursor, Seek, Write};
 use std::path::Path;
 
@@ -137,16 +138,35 @@ pub fn write<const D: usize>(
 fn csv_write<const D: usize>(s: &Snapshot<D>, out: &mut impl Write) -> Result<()> {
     let header = columns::<D>();
     let cols = float_columns(s);
-    let mut w = csv::Writer::from_writer(out);
+    let mut w = csv::Writer::from_writer(&mut *out);
     w.write_record(&header)?;
-    let mut row: Vec<String> = Vec::with_capacity(header.len());
-    for i in 0..s.len() {
-        row.clear();
-        row.extend(cols.iter().map(|c| c[i].to_string()));
-        row.push(s.tag[i].to_string());
-        w.write_record(&row)?;
-    }
     w.flush()?;
+    drop(w);
+    // The rows hold numbers only, which CSV never quotes, so they are formatted directly (the
+    // shortest decimal that reads back to the same f64, as the csv crate writes it), in
+    // chunks on rayon's pool (a `--threads 1` run's is its own thread), and written in order:
+    // the same bytes as one writer's, without a string per field.
+    const ROWS: usize = 2048;
+    let rows = |k: usize| {
+        use std::fmt::Write as _;
+        let range = k * ROWS..((k + 1) * ROWS).min(s.len());
+        let mut buf = String::with_capacity(range.len() * 20 * (cols.len() + 1));
+        for i in range {
+            for c in &cols {
+                let _ = write!(buf, "{},", c[i]);
+            }
+            let _ = writeln!(buf, "{}", s.tag[i]);
+        }
+        buf
+    };
+    let chunks: Vec<String> = (0..s.len().div_ceil(ROWS))
+        .into_par_iter()
+        .map(rows)
+        .collect();
+    for c in &chunks {
+        out.write_all(c.as_bytes())?;
+    }
+    out.flush()?;
     Ok(())
 }
 
@@ -300,6 +320,23 @@ mod tests {
         round_trip::<1>();
         round_trip::<2>();
         round_trip::<3>();
+    }
+
+    /// The rows formatted in parallel chunks are the bytes one csv writer gives with a string
+    /// per field, across several chunks and a partial last one.
+    #[test]
+    fn chunked_csv_rows_are_the_csv_writers_bytes() {
+        let s = sample::<3>(5000);
+        let mut want = csv::Writer::from_writer(Vec::new());
+        want.write_record(columns::<3>()).unwrap();
+        let cols = float_columns(&s);
+        for i in 0..s.len() {
+            let mut row: Vec<String> = cols.iter().map(|c| c[i].to_string()).collect();
+            row.push(s.tag[i].to_string());
+            want.write_record(&row).unwrap();
+        }
+        let want = want.into_inner().unwrap();
+        assert_eq!(encode(&s, Format::Csv).unwrap(), want);
     }
 
     #[test]

@@ -782,7 +782,10 @@ impl<const D: usize> Simulation<D> {
         let finite = |f: &Force<D>| f.a.iter().all(|c| c.is_finite()) && f.dudt.is_finite();
         // the first bad force (as in order); then the minimum, which is exact in any order
         let (bad, dt) = self.pool.install(|| {
-            let bad = force.par_iter().with_min_len(1024).position_first(|f| !finite(f));
+            let bad = force
+                .par_iter()
+                .with_min_len(1024)
+                .position_first(|f| !finite(f));
             let dt = force
                 .par_iter()
                 .zip(h)
@@ -1054,8 +1057,15 @@ impl<const D: usize> Simulation<D> {
                     for (s, &i) in picked.iter().zip(sel) {
                         let i = i as usize;
                         let fields = (
-                            &mut hp[i], &mut h[i], &mut rho[i], &mut f[i], &mut dg[i], &mut q[i],
-                            &mut p[i], &mut c[i], &mut b[i],
+                            &mut hp[i],
+                            &mut h[i],
+                            &mut rho[i],
+                            &mut f[i],
+                            &mut dg[i],
+                            &mut q[i],
+                            &mut p[i],
+                            &mut c[i],
+                            &mut b[i],
                         );
                         put(s, self.up[i], fields);
                     }
@@ -1279,8 +1289,10 @@ impl<const D: usize> Simulation<D> {
     fn forces_with<K: Kernel>(&mut self, kernel: K, sel: Option<&[u32]>) {
         self.enter(Phase::Forces);
         if self.blocks.is_none() {
-            self.step_len.clear();
-            self.step_len.resize(self.x.len(), self.dt_last);
+            let (len, dt) = (&mut self.step_len, self.dt_last);
+            len.resize(self.x.len(), dt);
+            self.pool
+                .install(|| len.par_iter_mut().with_min_len(4096).for_each(|s| *s = dt));
         }
         let inp = PairInput {
             geo: Geometry::new(&self.x, &self.domain),

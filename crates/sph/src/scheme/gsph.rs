@@ -10,7 +10,6 @@
 //! Every pair term is bitwise antisymmetric: the reconstruction, the limiters and the
 //! Riemann solver all map (i, j) to (j, i) by exact negations.
 
-use rayon::prelude::*;
 use super::{Force, Formulation, PairInput, Pairwise, gradh_under_gradient};
 use crate::config::SolverConfig;
 use crate::domain::Vector;
@@ -18,6 +17,7 @@ use crate::gradient::PairGradient;
 use crate::limiter::{Limiter, reconstruct};
 use crate::riemann::{Primitive, star_pu};
 use crate::smoothing::Near;
+use rayon::prelude::*;
 
 /// Riemann solution of one pair seen from its lower-index particle i (e from j to i):
 /// p* and the contact velocity along e. From j's side it is (p*, -u*).

@@ -261,11 +261,14 @@ pub fn pairwise_forces<S: Pairwise<D>, G: PairGradient<D>, const D: usize>(
 ) {
     let pairs = inp.pairs;
     let n = pairs.len();
-    let win = Window::plan(pairs, block_log2);
+    let win = pool.install(|| Window::plan(pairs, block_log2));
     recs.resize(win.cap(), S::EMPTY);
     ids.prepare(pairs);
-    out.clear();
-    out.resize(n, Force::at_rest(0.0));
+    // every entry is overwritten by its gather below: fill only a new length
+    if out.len() != n {
+        out.clear();
+        out.resize(n, Force::at_rest(0.0));
+    }
     let win = &win;
     let blocks = win.blocks();
     pool.install(|| {

@@ -1,12 +1,12 @@
 //! Standard SPH, density-energy formulation with grad-h terms (Springel & Hernquist 2002;
 //! physics.md §2.1) and signal-velocity viscosity with the Balsara switch.
 
-use rayon::prelude::*;
 use super::{Force, Formulation, PairInput, Pairwise, Viscosity, gradh_under_gradient};
 use crate::config::SolverConfig;
 use crate::domain::Vector;
 use crate::gradient::PairGradient;
 use crate::smoothing::Near;
+use rayon::prelude::*;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Ssph<'a> {

@@ -7,6 +7,7 @@
 //! far apart in the cell order, e.g. across its periodic wrap) recomputes it, bit for bit.
 
 use crate::smoothing::PairList;
+use rayon::prelude::*;
 
 /// Share of the gathers' lower entries allowed beyond the window (their records are
 /// recomputed).
@@ -59,16 +60,27 @@ impl Window {
         let total = first[blocks];
         // Window depth: how many blocks back all but FAR_SHARE of the lower entries reach, on
         // a sample of the particles
-        let mut hist = vec![0usize; blocks.max(1)];
-        let mut sampled = 0;
-        for j in (0..n).step_by(SAMPLE_EVERY) {
+        // (a parallel pass on the caller's pool: integer counts, the same in any order)
+        let count = |mut hist: Vec<usize>, j: usize| {
             let all = pairs.of(j);
             let lower = &all[..all.len() - pairs.upper_of(j).0.len()];
             for e in lower {
                 hist[(j >> shift) - (e.j as usize >> shift)] += 1;
             }
-            sampled += lower.len();
-        }
+            hist
+        };
+        let add = |mut a: Vec<usize>, b: Vec<usize>| {
+            a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
+            a
+        };
+        let empty = || vec![0usize; blocks.max(1)];
+        let hist = (0..n.div_ceil(SAMPLE_EVERY))
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|k| k * SAMPLE_EVERY)
+            .fold(empty, count)
+            .reduce(empty, add);
+        let sampled: usize = hist.iter().sum();
         let allowed = (FAR_SHARE * sampled as f64) as usize;
         let (mut depth, mut beyond) = (blocks.max(1) - 1, 0);
         while depth > 0 && beyond + hist[depth] <= allowed {
