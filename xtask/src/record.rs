@@ -131,9 +131,9 @@ pub struct RunRecord {
     #[serde(default)]
     pub peak_rss_bytes: Option<u64>,
     /// Where this process's time went (a resumed run's from its resume): `setup` (the initial
-    /// state, less its first evaluation), the solver's phases (SPH: `sph::Phase`: reorder,
-    /// search, density, gradients, forces, integrate, timestep; none for the mesh) and
-    /// `output` (snapshots, series, metrics and their files).
+    /// state, less its first evaluation), the solver's phases (SPH: `sph::integrate::Phase`:
+    /// reorder, search, density, gradients, forces, integrate, timestep; none for the mesh)
+    /// and `output` (snapshots, series, metrics and their files).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub phase_seconds: BTreeMap<String, PhaseRecord>,
 }
