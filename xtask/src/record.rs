@@ -135,15 +135,7 @@ pub struct RunRecord {
     /// reorder, search, density, gradients, forces, integrate, timestep; none for the mesh)
     /// and `output` (snapshots, series, metrics and their files).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub phase_seconds: BTreeMap<String, PhaseRecord>,
-}
-
-/// Wall seconds of one part of a run, and of them those spent outside the solver's parallel
-/// passes (one thread working, the others idle): with two threads, what did not speed up.
-#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct PhaseRecord {
-    pub seconds: f64,
-    pub serial_seconds: f64,
+    pub phase_seconds: BTreeMap<String, sph::integrate::PhaseTime>,
 }
 
 /// Write `bytes` to `path` through a temporary sibling and a rename, so that readers never see

@@ -1070,7 +1070,7 @@ fn record_of<const D: usize>(
         peak_rss_bytes: peak_rss_bytes(),
         phase_seconds: {
             // set-up and output run on one thread: all of them serial
-            let own = |s: f64| crate::record::PhaseRecord {
+            let own = |s: f64| sph::integrate::PhaseTime {
                 seconds: s,
                 serial_seconds: s,
             };

@@ -83,8 +83,8 @@ pub trait Solver<const D: usize> {
         self.len() as u64 * self.steps()
     }
     /// Wall seconds of the solver's phases in this process, with their serial part (see
-    /// [`crate::record::PhaseRecord`]); none where the solver does not time them.
-    fn phase_times(&self) -> Vec<(String, crate::record::PhaseRecord)> {
+    /// [`sph::integrate::PhaseTime`]); none where the solver does not time them.
+    fn phase_times(&self) -> Vec<(String, sph::integrate::PhaseTime)> {
         Vec::new()
     }
     /// Series the solver keeps itself (block steps: `active_fraction`, the fraction of the
@@ -141,16 +141,10 @@ impl<const D: usize> Solver<D> for Simulation<D> {
         let c = Simulation::counters(self);
         c.updates.saturating_sub(Simulation::len(self) as u64)
     }
-    fn phase_times(&self) -> Vec<(String, crate::record::PhaseRecord)> {
+    fn phase_times(&self) -> Vec<(String, sph::integrate::PhaseTime)> {
         Simulation::phase_times(self)
             .into_iter()
-            .map(|(p, t)| {
-                let r = crate::record::PhaseRecord {
-                    seconds: t.seconds,
-                    serial_seconds: t.serial_seconds,
-                };
-                (p.name().to_string(), r)
-            })
+            .map(|(p, t)| (p.name().to_string(), t))
             .collect()
     }
     fn own_series(&self) -> Vec<(String, Vec<(f64, f64)>)> {

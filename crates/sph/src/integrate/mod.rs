@@ -110,7 +110,7 @@ impl Phase {
 /// Wall time of one [`Phase`] in this process: in all, and the part spent outside the thread
 /// pool's parallel passes (the calling thread alone, the other threads idle). Not part of the
 /// state: a resumed run counts from its resume.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PhaseTime {
     pub seconds: f64,
     pub serial_seconds: f64,

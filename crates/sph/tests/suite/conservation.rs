@@ -155,9 +155,13 @@ fn results_independent_of_thread_count() {
         };
         let mut sim = Simulation::new(p, domain, 1.4, &cfg).unwrap();
         sim.advance_to(0.02, &mut |_| {}).unwrap();
-        sim.snapshot()
+        (sim.snapshot(), sim.runs_in_place())
     };
-    let (a, b) = (run(1), run(2));
+    let ((a, on_pool), (b, _)) = (run(1), run(2));
+    assert!(
+        !on_pool,
+        "a plain thread's one-thread run has a pool of its own"
+    );
     assert_eq!(a, b, "1 and 2 threads must agree bit for bit");
     // one thread run in place on a thread that is its own pool's only worker (as `xtask run
     // --threads 1` sets up its main thread), with no hand-off
@@ -167,13 +171,12 @@ fn results_independent_of_thread_count() {
             .use_current_thread()
             .build()
             .unwrap();
-        assert!(sph::pool::Pool::new(1).unwrap().in_place());
         run(1)
     })
     .join()
     .unwrap();
-    assert_eq!(a, c, "in place and on a pool must agree bit for bit");
-    assert!(!sph::pool::Pool::new(1).unwrap().in_place());
+    assert!(c.1, "the sole worker of its pool runs the passes in place");
+    assert_eq!(a, c.0, "in place and on a pool must agree bit for bit");
 }
 
 /// A short 2D SSPH run keeps the total momentum to round-off with every kernel.
