@@ -14,8 +14,9 @@
 //! timestep = "block"                   # optional: the particles' stepping (default global)
 //! ```
 //!
-//! `matrix` is the study's 18 combinations and `first-order` the three first-order GSPH ones
-//! ([`sph::Combination`]); any other entry is one combination's name.
+//! `matrix` is the study's 18 combinations, `first-order` the three first-order GSPH ones and
+//! `riemann` GSPH i-IA van Leer with each approximate Riemann solver ([`sph::Combination`]);
+//! any other entry is one combination's name (`gsph-std-van-leer-hllc`).
 
 use anyhow::{Context, Result, bail};
 use serde::Deserialize;
@@ -23,7 +24,7 @@ use std::fmt;
 use std::path::PathBuf;
 use std::str::FromStr;
 
-use sph::{Combination, GradientKind, LimiterKind, TimeStepping};
+use sph::{Combination, GradientKind, LimiterKind, RiemannKind, TimeStepping};
 
 use crate::record::{RunRecord, RunSpec, code_version, workspace_root};
 use crate::run::{self, RunOptions};
@@ -145,8 +146,12 @@ impl Preset {
                 let add = match c.as_str() {
                     "matrix" => Combination::matrix(),
                     "first-order" => Combination::first_order(),
+                    "riemann" => Combination::riemann_solvers(),
                     name => vec![name.parse::<Combination>().map_err(|err| {
-                        anyhow::anyhow!("{}: {err} (or the groups matrix, first-order)", e.name)
+                        anyhow::anyhow!(
+                            "{}: {err} (or the groups matrix, first-order, riemann)",
+                            e.name
+                        )
                     })?],
                 };
                 for c in add {
@@ -205,6 +210,8 @@ pub struct Case {
     pub gradient: Option<GradientKind>,
     /// gsph only.
     pub limiter: Option<LimiterKind>,
+    /// gsph's Riemann solver; exact for the other schemes and the mesh.
+    pub riemann: RiemannKind,
     pub n: usize,
     /// None: the problem's end time.
     pub t_end: Option<f64>,
@@ -219,6 +226,7 @@ impl Case {
             scheme: Method::Sph(c.scheme),
             gradient: Some(c.gradient),
             limiter: c.limiter,
+            riemann: c.riemann,
             n,
             t_end: None,
             timestep: TimeStepping::Global,
@@ -231,6 +239,7 @@ impl Case {
             scheme: Method::Fvm,
             gradient: None,
             limiter: None,
+            riemann: RiemannKind::Exact,
             n,
             t_end: None,
             timestep: TimeStepping::Global,
@@ -263,7 +272,8 @@ impl Case {
         id
     }
 
-    /// The method: `<scheme>[-<gradient>][-<limiter>]` (`fvm` for the mesh).
+    /// The method: `<scheme>[-<gradient>][-<limiter>][-<riemann>]` (`fvm` for the mesh), the
+    /// Riemann solver only when it is not the exact one.
     pub fn label(&self) -> String {
         let mut s = self.scheme.to_string();
         if let Some(g) = self.gradient {
@@ -273,6 +283,10 @@ impl Case {
         if let Some(l) = self.limiter {
             s.push('-');
             s.push_str(l.name());
+        }
+        if self.riemann != RiemannKind::Exact {
+            s.push('-');
+            s.push_str(self.riemann.name());
         }
         s
     }
@@ -287,6 +301,10 @@ impl Case {
                 g => Some(g.parse().ok()?),
             },
             limiter: spec.limiter.as_deref().map(str::parse).transpose().ok()?,
+            riemann: match &spec.riemann {
+                None => RiemannKind::Exact,
+                Some(r) => r.parse().ok()?,
+            },
             n: spec.n,
             t_end: None,
             timestep: spec.timestep.parse().ok()?,
@@ -310,6 +328,7 @@ impl Case {
             progress,
             t_end: self.t_end,
             timestep: self.timestep,
+            riemann: (self.riemann != RiemannKind::Exact).then_some(self.riemann),
             ..RunOptions::new(
                 &self.problem,
                 self.scheme,
@@ -329,6 +348,9 @@ pub struct Filter {
     pub schemes: Option<Vec<String>>,
     pub gradients: Option<Vec<String>>,
     pub limiters: Option<Vec<String>>,
+    /// Only GSPH cases with these Riemann solvers (as `limiters`: the other schemes stay,
+    /// the mesh goes).
+    pub riemann: Option<Vec<String>>,
     /// Add first-order GSPH to each problem's combinations.
     pub first_order: bool,
     /// One resolution for every problem and solver instead of the preset's.
@@ -358,6 +380,7 @@ pub fn select(preset: &Preset, filter: &Filter) -> Result<Vec<Case>> {
     let schemes: Option<Vec<Method>> = parse_list(&filter.schemes)?;
     let gradients: Option<Vec<GradientKind>> = parse_list(&filter.gradients)?;
     let limiters: Option<Vec<LimiterKind>> = parse_list(&filter.limiters)?;
+    let riemann: Option<Vec<RiemannKind>> = parse_list(&filter.riemann)?;
     if filter.n == Some(0) {
         bail!("--n must be a positive integer");
     }
@@ -379,11 +402,15 @@ pub fn select(preset: &Preset, filter: &Filter) -> Result<Vec<Case>> {
                 (Some(l), Some(v)) => v.contains(&l),
                 _ => true,
             }
+            && riemann
+                .as_ref()
+                .is_none_or(|v| c.scheme != sph::SchemeKind::Gsph || v.contains(&c.riemann))
     };
     // the mesh, unless the selection names particle-only choices
     let mesh = schemes.as_ref().is_none_or(|v| v.contains(&Method::Fvm))
         && gradients.is_none()
         && limiters.is_none()
+        && riemann.is_none()
         && !filter.first_order;
     let entries: Vec<&Entry> = match &filter.problems {
         None => preset.entries.iter().collect(),
@@ -447,8 +474,8 @@ pub fn select(preset: &Preset, filter: &Filter) -> Result<Vec<Case>> {
     }
     if cases.is_empty() {
         bail!(
-            "no cases selected from preset {preset} (check --problems, --schemes, --gradients \
-             and --limiters)"
+            "no cases selected from preset {preset} (check --problems, --schemes, --gradients, \
+             --limiters and --riemann)"
         );
     }
     Ok(cases)
@@ -566,5 +593,50 @@ mod tests {
         assert_eq!(ids[0], "gresho-ssph-i-ia-n16");
         assert_eq!(ids[7], "gresho-gsph-i-ia-none-n24");
         assert_eq!(default_out(&ok).file_name().unwrap(), "matrix-mine");
+    }
+
+    #[test]
+    fn riemann_solvers_are_an_axis_of_the_cases() {
+        use sph::SchemeKind;
+        let solvers = Combination::riemann_solvers();
+        assert_eq!(solvers.len(), 5);
+        let case = Case::particles("sod", solvers[0], 400);
+        assert_eq!(case.id(), "sod-gsph-i-ia-van-leer-hllc-n400");
+        let spec = case.options(0, false).spec().unwrap();
+        assert_eq!(spec.riemann.as_deref(), Some("hllc"));
+        assert_eq!(Case::from_spec(&spec), Some(case));
+        // the exact solver keeps the study's ids and is named in the spec
+        let exact = Case::particles("sod", "gsph-i-ia-van-leer".parse().unwrap(), 400);
+        assert_eq!(exact.id(), "sod-gsph-i-ia-van-leer-n400");
+        let spec = exact.options(0, false).spec().unwrap();
+        assert_eq!(spec.riemann.as_deref(), Some("exact"));
+        assert_eq!(Case::from_spec(&spec), Some(exact));
+        let ssph = Case::particles("sod", "ssph-std".parse().unwrap(), 400);
+        assert_eq!(ssph.options(0, false).spec().unwrap().riemann, None);
+        // the preset group, and --riemann keeping only GSPH cases with those solvers
+        let text = "description = \"t\"\n[[problem]]\nname = \"sod\"\nn = [400]\n\
+                    combinations = [\"matrix\", \"riemann\"]\nmesh = [400]\n";
+        let p = Preset::parse("t", text).unwrap();
+        assert_eq!(select(&p, &Filter::default()).unwrap().len(), 18 + 5 + 1);
+        let only = Filter {
+            riemann: Some(vec!["hllc".into(), "exact".into()]),
+            ..Default::default()
+        };
+        let sel = select(&p, &only).unwrap();
+        assert_eq!(sel.len(), 6 + 12 + 1);
+        assert!(sel.iter().all(|c| c.scheme != Method::Fvm));
+        let gsph = sel
+            .iter()
+            .filter(|c| c.scheme == Method::Sph(SchemeKind::Gsph));
+        assert!(
+            gsph.clone()
+                .all(|c| matches!(c.riemann, RiemannKind::Exact | RiemannKind::Hllc))
+        );
+        assert_eq!(gsph.count(), 13);
+        let bad = Filter {
+            riemann: Some(vec!["roe".into()]),
+            ..Default::default()
+        };
+        assert!(select(&p, &bad).unwrap_err().to_string().contains("'roe'"));
     }
 }

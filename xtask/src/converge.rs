@@ -152,6 +152,7 @@ fn command(args: &ConvergeArgs) -> String {
         ("--schemes", &args.select.schemes),
         ("--gradients", &args.select.gradients),
         ("--limiters", &args.select.limiters),
+        ("--riemann", &args.select.riemann),
     ];
     for (flag, v) in lists {
         if let Some(v) = v {

@@ -22,7 +22,7 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use sph::{GradientKind, KernelKind, LimiterKind, TimeStepping};
+use sph::{GradientKind, KernelKind, LimiterKind, RiemannKind, TimeStepping};
 
 #[derive(Parser)]
 #[command(
@@ -116,6 +116,10 @@ struct RunArgs {
     /// GSPH MUSCL limiter: none (first order), minmod, van-albada, van-leer (default), superbee.
     #[arg(long)]
     limiter: Option<String>,
+    /// GSPH Riemann solver: exact (default, the study's), hllc, hll, pvrs, trrs or tsrs
+    /// (docs/methods.md §6.5).
+    #[arg(long)]
+    riemann: Option<String>,
     /// Keep the grad-h factors f_i, f_j under an IA gradient (the seed slides' SSPH + IA
     /// equation of motion); off by default, since they spoil i-IA's exact heating.
     #[arg(long)]
@@ -173,7 +177,7 @@ struct RunArgs {
     /// Continue the interrupted run in DIR from its checkpoint (the run's options come from
     /// the checkpoint; only --threads and --checkpoint-every may be given).
     #[arg(long, value_name = "DIR", conflicts_with_all = [
-        "problem", "scheme", "gradient", "limiter", "ia_gradh", "gsph_gradh", "kappa_max", "n",
+        "problem", "scheme", "gradient", "limiter", "riemann", "ia_gradh", "gsph_gradh", "kappa_max", "n",
         "neighbours", "kernel", "t_end", "outputs", "format", "paraview", "out", "force",
         "timestep",
     ])]
@@ -314,6 +318,7 @@ fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
                 .as_deref()
                 .unwrap_or("global")
                 .parse::<TimeStepping>()?,
+            riemann: a.riemann.map(|r| r.parse::<RiemannKind>()).transpose()?,
             ..run::RunOptions::new(
                 &problem,
                 scheme,

@@ -17,6 +17,9 @@ pub struct RunSpec {
     pub gradient: String,
     /// Only for gsph; null otherwise.
     pub limiter: Option<String>,
+    /// The Riemann solver; only for gsph (and absent from other runs' records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub riemann: Option<String>,
     pub kernel: String,
     /// Neighbour number of the smoothing-length constraint.
     #[serde(default)]

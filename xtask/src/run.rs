@@ -9,7 +9,8 @@ use std::time::Instant;
 
 use problems::Problem;
 use sph::{
-    GradientKind, KernelKind, LimiterKind, SchemeKind, Simulation, SolverConfig, TimeStepping,
+    GradientKind, KernelKind, LimiterKind, RiemannKind, SchemeKind, Simulation, SolverConfig,
+    TimeStepping,
 };
 
 use crate::checkpoint::{self, Checkpoint, Header, Progress};
@@ -33,6 +34,8 @@ pub struct RunOptions {
     pub gradient: GradientKind,
     /// GSPH limiter (None: the default, van Leer); must be None for other schemes.
     pub limiter: Option<LimiterKind>,
+    /// GSPH Riemann solver (None: the default, exact); must be None for other schemes.
+    pub riemann: Option<RiemannKind>,
     /// Keep grad-h factors under IA gradients.
     pub ia_gradh: bool,
     /// GSPH grad-h (Omega) factors.
@@ -78,6 +81,7 @@ impl RunOptions {
             scheme: scheme.into(),
             gradient,
             limiter,
+            riemann: None,
             ia_gradh: false,
             gsph_gradh: false,
             kappa_max: None,
@@ -117,6 +121,7 @@ impl RunOptions {
             neighbours: Some(spec.neighbours),
             kernel: spec.kernel.parse()?,
             timestep: spec.timestep.parse()?,
+            riemann: spec.riemann.as_deref().map(str::parse).transpose()?,
             t_end,
             outputs,
             format,
@@ -144,6 +149,7 @@ impl RunOptions {
             scheme,
             gradient: self.gradient,
             limiter: self.limiter,
+            riemann: self.riemann,
             ia_gradh: self.ia_gradh,
             gsph_gradh: self.gsph_gradh,
             neighbours: self.neighbours,
@@ -216,6 +222,7 @@ impl RunOptions {
                 scheme: self.scheme.to_string(),
                 gradient: NOT_APPLICABLE.into(),
                 limiter: None,
+                riemann: None,
                 kernel: NOT_APPLICABLE.into(),
                 neighbours: 0.0,
                 n: self.n,
@@ -235,6 +242,7 @@ impl RunOptions {
             scheme: self.scheme.to_string(),
             gradient: self.gradient.to_string(),
             limiter: cfg.effective_limiter().map(|l| l.to_string()),
+            riemann: cfg.effective_riemann().map(|r| r.to_string()),
             kernel: cfg.kernel.to_string(),
             neighbours,
             n: self.n,
@@ -254,6 +262,7 @@ impl RunOptions {
     fn check_mesh_options(&self) -> Result<()> {
         let given = [
             ("--limiter", self.limiter.is_some()),
+            ("--riemann", self.riemann.is_some()),
             ("--ia-gradh", self.ia_gradh),
             ("--gsph-gradh", self.gsph_gradh),
             ("--kappa-max", self.kappa_max.is_some()),
@@ -261,7 +270,7 @@ impl RunOptions {
             ("--kernel", self.kernel != KernelKind::Quintic),
         ];
         if let Some((flag, _)) = given.iter().find(|g| g.1) {
-            bail!("{flag} does not apply to --scheme fvm (the mesh uses MUSCL with minmod)");
+            bail!("{flag} does not apply to --scheme fvm (the mesh uses HLLC with minmod MUSCL)");
         }
         if self.timestep != TimeStepping::Global {
             bail!(
@@ -1092,6 +1101,7 @@ fn flag_names(e: sph::ConfigError) -> anyhow::Error {
             "{}",
             msg.replace("ia_gradh", "--ia-gradh")
                 .replace("gsph_gradh", "--gsph-gradh")
+                .replace("(riemann)", "(--riemann)")
         ),
         e => e.into(),
     }

@@ -40,6 +40,9 @@ struct Case {
     gradient: String,
     /// GSPH limiter; absent for other schemes.
     limiter: Option<String>,
+    /// GSPH Riemann solver; absent for the exact one and for other schemes.
+    #[serde(default)]
+    riemann: Option<String>,
     n: usize,
     /// End time, when not the problem's (a short run of an expensive scene).
     #[serde(default)]
@@ -72,6 +75,8 @@ struct Claim {
     gradient: String,
     #[serde(default)]
     limiter: Option<String>,
+    #[serde(default)]
+    riemann: Option<String>,
     metric: String,
     #[serde(default)]
     n_low: Option<usize>,
@@ -96,6 +101,8 @@ struct Than {
     gradient: String,
     #[serde(default)]
     limiter: Option<String>,
+    #[serde(default)]
+    riemann: Option<String>,
 }
 
 /// A run of the verification set: what a matrix case is, with the end time when it is not
@@ -111,7 +118,7 @@ fn run_of(
     problem: &str,
     scheme: &str,
     gradient: &str,
-    limiter: &Option<String>,
+    (limiter, riemann): (&Option<String>, &Option<String>),
     n: usize,
     t_end: Option<f64>,
 ) -> Result<Run> {
@@ -132,10 +139,20 @@ fn run_of(
         scheme,
         gradient,
         limiter: limiter.as_deref().map(str::parse).transpose()?,
+        riemann: riemann
+            .as_deref()
+            .map(str::parse)
+            .transpose()?
+            .unwrap_or_default(),
         n,
         t_end,
         timestep: sph::TimeStepping::Global,
     };
+    anyhow::ensure!(
+        run.riemann == sph::RiemannKind::Exact || run.scheme == Method::Sph(sph::SchemeKind::Gsph),
+        "riemann '{}' only applies to gsph",
+        run.riemann
+    );
     // the resolution, times and memory need, as a run would check them before starting
     run.options(0, true).check()?;
     Ok(run)
@@ -249,7 +266,7 @@ impl Case {
             &self.problem,
             &self.scheme,
             &self.gradient,
-            &self.limiter,
+            (&self.limiter, &self.riemann),
             self.n,
             self.t_end,
         )?;
@@ -265,11 +282,12 @@ impl Case {
     }
 }
 
-fn method(scheme: &str, gradient: &str, limiter: &Option<String>) -> String {
+fn method(scheme: &str, gradient: &str, (limiter, riemann): Variant) -> String {
     let mut s = scheme.to_string();
     for part in [
         Some(gradient).filter(|g| *g != NOT_APPLICABLE),
         limiter.as_deref(),
+        riemann.as_deref().filter(|r| *r != "exact"),
     ]
     .into_iter()
     .flatten()
@@ -279,14 +297,20 @@ fn method(scheme: &str, gradient: &str, limiter: &Option<String>) -> String {
     s
 }
 
+/// A GSPH method's limiter and Riemann solver, as a bounds file names them.
+type Variant<'a> = (&'a Option<String>, &'a Option<String>);
+
 impl Claim {
-    fn run(&self, scheme: &str, gradient: &str, limiter: &Option<String>, n: usize) -> Result<Run> {
-        run_of(&self.problem, scheme, gradient, limiter, n, None)
+    fn run(&self, scheme: &str, gradient: &str, variant: Variant, n: usize) -> Result<Run> {
+        run_of(&self.problem, scheme, gradient, variant, n, None)
     }
 
     /// The runs of the ratio: (numerator, denominator).
     fn sides(&self) -> Result<(Run, Run)> {
-        let me = |n| self.run(&self.scheme, &self.gradient, &self.limiter, n);
+        let me = |n| {
+            let variant = (&self.limiter, &self.riemann);
+            self.run(&self.scheme, &self.gradient, variant, n)
+        };
         match (self.n_low, self.n_high, self.n, &self.than) {
             (Some(lo), Some(hi), None, None) => {
                 anyhow::ensure!(
@@ -297,7 +321,8 @@ impl Claim {
                 Ok((me(hi)?, me(lo)?))
             }
             (None, None, Some(n), Some(t)) => {
-                Ok((me(n)?, self.run(&t.scheme, &t.gradient, &t.limiter, n)?))
+                let variant = (&t.limiter, &t.riemann);
+                Ok((me(n)?, self.run(&t.scheme, &t.gradient, variant, n)?))
             }
             _ => anyhow::bail!(
                 "give either n_low and n_high (convergence) or n and than (one method against \
@@ -307,13 +332,13 @@ impl Claim {
     }
 
     fn describe(&self) -> String {
-        let me = method(&self.scheme, &self.gradient, &self.limiter);
+        let me = method(&self.scheme, &self.gradient, (&self.limiter, &self.riemann));
         match (&self.than, self.n, self.n_low, self.n_high) {
             (Some(t), Some(n), ..) => format!(
                 "{} {}: {me} / {} at n={n}",
                 self.problem,
                 self.metric,
-                method(&t.scheme, &t.gradient, &t.limiter)
+                method(&t.scheme, &t.gradient, (&t.limiter, &t.riemann))
             ),
             (_, _, Some(lo), Some(hi)) => {
                 format!("{} {}: {me} n={hi} / n={lo}", self.problem, self.metric)

@@ -1132,6 +1132,8 @@ fn two_shards_and_collect_give_the_unsharded_results_table() {
         "std,i-ia",
         "--limiters",
         "van-leer",
+        "--riemann",
+        "exact",
         "--n",
         "100",
     ];
@@ -1811,4 +1813,62 @@ fn block_steps_resume_bit_for_bit_and_refuse_bad_input() {
     assert_eq!(code(&o), 2, "{}", stderr(&o));
     assert!(stderr(&o).contains("--timestep block does not apply to --scheme fvm"));
     assert!(!d.join("X").exists() && !d.join("Y").exists());
+}
+
+#[test]
+fn a_riemann_solver_is_recorded_with_gsph_and_refused_elsewhere() {
+    let s = scratch("riemann");
+    let d: &Path = &s;
+    let base = ["run", "sod", "--n", "100", "--t-end", "0.05"];
+    fn with<'a>(base: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
+        [base, extra].concat()
+    }
+    let o = run(
+        &with(
+            &base,
+            &["--scheme", "gsph", "--riemann", "hllc", "--out", "H"],
+        ),
+        d,
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let h = record(&d.join("H"));
+    assert_eq!(h["spec"]["riemann"], "hllc");
+    assert!(h["metrics"]["l1_rho"].as_f64().is_some_and(f64::is_finite));
+    let o = run(&with(&base, &["--scheme", "gsph", "--out", "E"]), d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let e = record(&d.join("E"));
+    assert_eq!(e["spec"]["riemann"], "exact");
+    // a different solver, a different (close) answer
+    let (lh, le) = (
+        h["metrics"]["l1_rho"].as_f64(),
+        e["metrics"]["l1_rho"].as_f64(),
+    );
+    assert_ne!(lh, le);
+    let o = run(&with(&base, &["--scheme", "ssph", "--out", "S"]), d);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(record(&d.join("S"))["spec"].get("riemann").is_none());
+    for (scheme, needle) in [
+        ("ssph", "(--riemann) only applies to gsph"),
+        ("fvm", "--riemann does not apply to --scheme fvm"),
+    ] {
+        let o = run(
+            &with(
+                &base,
+                &["--scheme", scheme, "--riemann", "hllc", "--out", "X"],
+            ),
+            d,
+        );
+        assert_eq!(code(&o), 2, "{}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{}", stderr(&o));
+    }
+    let o = run(
+        &with(
+            &base,
+            &["--scheme", "gsph", "--riemann", "roe", "--out", "X"],
+        ),
+        d,
+    );
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(stderr(&o).contains("'roe'") && stderr(&o).contains("hllc, hll, pvrs, trrs, tsrs"));
+    assert!(!d.join("X").exists());
 }

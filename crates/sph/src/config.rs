@@ -41,6 +41,25 @@ pub enum LimiterKind {
     Superbee,
 }
 
+/// Riemann solver of the GSPH pairs (docs/methods.md §6.4-6.5); `Exact` is the study's.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RiemannKind {
+    /// Toro ch. 4, iterated to a relative error of 1e-12 in p*.
+    #[default]
+    Exact,
+    /// Harten-Lax-van Leer-contact (Toro ch. 10).
+    Hllc,
+    /// Harten-Lax-van Leer, one averaged state (Toro §10.3).
+    Hll,
+    /// Primitive-variable linearisation (Toro §9.3).
+    Pvrs,
+    /// Two-rarefaction approximation (Toro §9.4.1).
+    Trrs,
+    /// Two-shock approximation (Toro §9.4.2).
+    Tsrs,
+}
+
 /// Smoothing kernel (all with h as the support radius).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -119,6 +138,29 @@ impl LimiterKind {
     }
 }
 
+impl RiemannKind {
+    pub const ALL: &'static [RiemannKind] = &[
+        RiemannKind::Exact,
+        RiemannKind::Hllc,
+        RiemannKind::Hll,
+        RiemannKind::Pvrs,
+        RiemannKind::Trrs,
+        RiemannKind::Tsrs,
+    ];
+    /// The name of the solver's type ([`crate::riemann::RiemannSolver::NAME`]).
+    pub fn name(self) -> &'static str {
+        use crate::riemann::{Exact, Hll, Hllc, Pvrs, RiemannSolver, Trrs, Tsrs};
+        match self {
+            RiemannKind::Exact => Exact::NAME,
+            RiemannKind::Hllc => Hllc::NAME,
+            RiemannKind::Hll => Hll::NAME,
+            RiemannKind::Pvrs => Pvrs::NAME,
+            RiemannKind::Trrs => Trrs::NAME,
+            RiemannKind::Tsrs => Tsrs::NAME,
+        }
+    }
+}
+
 impl KernelKind {
     pub const ALL: &'static [KernelKind] = &[
         KernelKind::Quintic,
@@ -178,17 +220,21 @@ parse_by_name!(SchemeKind, "scheme");
 parse_by_name!(GradientKind, "gradient");
 parse_by_name!(LimiterKind, "limiter");
 parse_by_name!(KernelKind, "kernel");
+parse_by_name!(RiemannKind, "Riemann solver");
 parse_by_name!(TimeStepping, "time stepping");
 
-/// One scheme x gradient (x limiter for GSPH) choice of the study: the single list that the
-/// matrix, its presets and the tests enumerate. Its name is `<scheme>-<gradient>[-<limiter>]`,
-/// e.g. `ssph-i-ia` or `gsph-std-van-leer`.
+/// One scheme x gradient (x limiter and Riemann solver for GSPH) choice: the single list that
+/// the matrix, its presets and the tests enumerate. Its name is
+/// `<scheme>-<gradient>[-<limiter>][-<riemann>]`, the Riemann solver only when it is not the
+/// exact one, e.g. `ssph-i-ia`, `gsph-std-van-leer` or `gsph-i-ia-van-leer-hllc`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Combination {
     pub scheme: SchemeKind,
     pub gradient: GradientKind,
     /// Some exactly for GSPH (`None` is first order).
     pub limiter: Option<LimiterKind>,
+    /// GSPH's Riemann solver; `Exact` for the other schemes.
+    pub riemann: RiemannKind,
 }
 
 impl Combination {
@@ -224,18 +270,42 @@ impl Combination {
             .collect()
     }
 
-    /// [`Self::matrix`] then [`Self::first_order`] (21).
+    /// [`Self::matrix`] then [`Self::first_order`] (21): the study's methods.
     pub fn all() -> Vec<Self> {
         let mut v = Self::matrix();
         v.extend(Self::first_order());
         v
     }
 
+    /// The study's headline method, GSPH i-IA van Leer, with each approximate Riemann solver
+    /// (5): the preset group `riemann`.
+    pub fn riemann_solvers() -> Vec<Self> {
+        let base = Self::new(
+            SchemeKind::Gsph,
+            GradientKind::IIa,
+            Some(LimiterKind::VanLeer),
+        );
+        RiemannKind::ALL[1..]
+            .iter()
+            .map(|&r| base.with_riemann(r))
+            .collect()
+    }
+
+    /// With the exact Riemann solver (the study's).
     pub fn new(scheme: SchemeKind, gradient: GradientKind, limiter: Option<LimiterKind>) -> Self {
         Self {
             scheme,
             gradient,
             limiter,
+            riemann: RiemannKind::Exact,
+        }
+    }
+
+    /// The same GSPH choice with another Riemann solver (other schemes have none: unchanged).
+    pub fn with_riemann(self, riemann: RiemannKind) -> Self {
+        match self.scheme {
+            SchemeKind::Gsph => Self { riemann, ..self },
+            _ => self,
         }
     }
 
@@ -245,6 +315,7 @@ impl Combination {
             scheme: self.scheme,
             gradient: self.gradient,
             limiter: self.limiter,
+            riemann: (self.riemann != RiemannKind::Exact).then_some(self.riemann),
             ..Default::default()
         }
     }
@@ -253,26 +324,35 @@ impl Combination {
 impl fmt::Display for Combination {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}-{}", self.scheme, self.gradient)?;
-        match self.limiter {
-            Some(l) => write!(f, "-{l}"),
-            None => Ok(()),
+        if let Some(l) = self.limiter {
+            write!(f, "-{l}")?;
+        }
+        match self.riemann {
+            RiemannKind::Exact => Ok(()),
+            r => write!(f, "-{r}"),
         }
     }
 }
 
 impl std::str::FromStr for Combination {
     type Err = ConfigError;
-    /// A name of [`Self::all`] (the GSPH limiter may not be omitted).
+    /// A name of [`Self::all`] (the GSPH limiter may not be omitted), for GSPH optionally
+    /// followed by a Riemann solver other than the exact one.
     fn from_str(s: &str) -> Result<Self, ConfigError> {
-        Self::all()
-            .into_iter()
-            .find(|c| c.to_string() == s)
-            .ok_or_else(|| {
-                ConfigError::Combination(format!(
-                    "unknown combination '{s}': write <scheme>-<gradient>[-<limiter>] with the \
-                     limiter for gsph only, e.g. ssph-i-ia or gsph-std-van-leer"
-                ))
+        let study = |s: &str| Self::all().into_iter().find(|c| c.to_string() == s);
+        let with_solver = || {
+            RiemannKind::ALL[1..].iter().find_map(|&r| {
+                let base = study(s.strip_suffix(r.name())?.strip_suffix('-')?)?;
+                (base.scheme == SchemeKind::Gsph).then(|| base.with_riemann(r))
             })
+        };
+        study(s).or_else(with_solver).ok_or_else(|| {
+            ConfigError::Combination(format!(
+                "unknown combination '{s}': write <scheme>-<gradient>[-<limiter>][-<riemann>] \
+                 with the limiter and the Riemann solver for gsph only, e.g. ssph-i-ia, \
+                 gsph-std-van-leer or gsph-i-ia-van-leer-hllc"
+            ))
+        })
     }
 }
 
@@ -286,6 +366,8 @@ pub struct SolverConfig {
     pub kernel: KernelKind,
     /// MUSCL limiter, GSPH only (None there means van Leer).
     pub limiter: Option<LimiterKind>,
+    /// Riemann solver, GSPH only (None there means exact).
+    pub riemann: Option<RiemannKind>,
     /// GSPH: grad-h (Omega) factors in the pair terms (physics.md §4.1); off by default.
     pub gsph_gradh: bool,
     /// Keep the grad-h factors f_i, f_j under an IA gradient (the seed slides' SSPH + IA
@@ -320,6 +402,7 @@ impl Default for SolverConfig {
             gradient: GradientKind::Std,
             kernel: KernelKind::Quintic,
             limiter: None,
+            riemann: None,
             gsph_gradh: false,
             ia_gradh: false,
             kappa_max: 1e3,
@@ -390,6 +473,12 @@ impl SolverConfig {
                 self.scheme
             )));
         }
+        if self.riemann.is_some() && self.scheme != SchemeKind::Gsph {
+            return Err(ConfigError::Combination(format!(
+                "a Riemann solver (riemann) only applies to gsph, not to {}",
+                self.scheme
+            )));
+        }
         if self.gsph_gradh && self.scheme != SchemeKind::Gsph {
             return Err(ConfigError::Combination(format!(
                 "gsph_gradh only applies to gsph, not to {}",
@@ -408,6 +497,14 @@ impl SolverConfig {
     pub fn effective_limiter(&self) -> Option<LimiterKind> {
         match self.scheme {
             SchemeKind::Gsph => Some(self.limiter.unwrap_or(LimiterKind::VanLeer)),
+            _ => None,
+        }
+    }
+
+    /// The Riemann solver a GSPH run uses (exact unless chosen), None for other schemes.
+    pub fn effective_riemann(&self) -> Option<RiemannKind> {
+        match self.scheme {
+            SchemeKind::Gsph => Some(self.riemann.unwrap_or_default()),
             _ => None,
         }
     }
@@ -469,7 +566,28 @@ mod tests {
                 Some(LimiterKind::VanLeer)
             )
         );
-        for bad in ["gsph-std", "ssph-std-minmod", "ssph", "ssph-x", ""] {
+        for c in Combination::riemann_solvers() {
+            assert_eq!(c.to_string().parse::<Combination>().unwrap(), c);
+            assert!(c.config().validate(1).is_ok());
+        }
+        assert_eq!(
+            "gsph-std-none-tsrs".parse::<Combination>().unwrap(),
+            Combination::new(SchemeKind::Gsph, GradientKind::Std, Some(LimiterKind::None))
+                .with_riemann(RiemannKind::Tsrs)
+        );
+        for &r in RiemannKind::ALL {
+            assert_eq!(r.name().parse::<RiemannKind>().unwrap(), r);
+        }
+        for bad in [
+            "gsph-std",
+            "ssph-std-minmod",
+            "ssph",
+            "ssph-x",
+            "",
+            "ssph-std-hllc",
+            "gsph-std-van-leer-exact",
+            "gsph-std-van-leer-roe",
+        ] {
             let e = bad.parse::<Combination>().unwrap_err().to_string();
             assert!(e.contains(&format!("'{bad}'")), "{e}");
         }
@@ -489,6 +607,12 @@ mod tests {
             ..Default::default()
         };
         assert!(cfg.validate(1).unwrap_err().to_string().contains("cfl"));
+        let cfg = SolverConfig {
+            riemann: Some(RiemannKind::Hllc),
+            ..Default::default()
+        };
+        let e = cfg.validate(1).unwrap_err().to_string();
+        assert!(e.contains("only applies to gsph"), "{e}");
         let parsed: Result<SolverConfig, _> = serde_json::from_str(r#"{"cfl": 0.2, "nope": 1}"#);
         assert!(parsed.is_err());
     }

@@ -28,8 +28,8 @@ pub use hydro::{
 };
 
 pub use config::{
-    Combination, ConfigError, GradientKind, KernelKind, LimiterKind, SchemeKind, SolverConfig,
-    TimeStepping,
+    Combination, ConfigError, GradientKind, KernelKind, LimiterKind, RiemannKind, SchemeKind,
+    SolverConfig, TimeStepping,
 };
 pub use diagnostics::Totals;
 pub use domain::{Domain, Vector};

@@ -84,6 +84,18 @@ pub fn limiter_colour(limiter: &str) -> RGBColor {
     }
 }
 
+/// One colour per approximate Riemann solver of GSPH (the exact one takes the limiter's).
+pub fn riemann_colour(riemann: &str) -> RGBColor {
+    match riemann {
+        "hllc" => RGBColor(188, 189, 34),
+        "hll" => RGBColor(23, 100, 60),
+        "pvrs" => RGBColor(255, 187, 120),
+        "trrs" => RGBColor(120, 160, 220),
+        "tsrs" => RGBColor(100, 200, 100),
+        _ => GREY,
+    }
+}
+
 /// The shape that marks a gradient wherever many methods share a panel.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Marker {
@@ -96,7 +108,8 @@ pub enum Marker {
 }
 
 /// A method's look where all methods share one panel: the colour says the scheme (and the
-/// GSPH limiter), the marker the gradient; the mesh is black with crosses.
+/// GSPH limiter, or its Riemann solver when that is not the exact one), the marker the
+/// gradient; the mesh is black with crosses.
 pub fn method_look(label: &str) -> (RGBColor, Marker) {
     let mut parts = label.splitn(2, '-');
     let scheme = parts.next().unwrap_or("");
@@ -112,7 +125,10 @@ pub fn method_look(label: &str) -> (RGBColor, Marker) {
     let colour = match scheme {
         "ssph" => RGBColor(31, 119, 180),
         "disph" => RGBColor(255, 127, 14),
-        "gsph" => limiter_colour(limiter),
+        "gsph" => match limiter.rsplit_once('-') {
+            Some((_, r)) if riemann_colour(r) != GREY => riemann_colour(r),
+            _ => limiter_colour(limiter),
+        },
         "fvm" => MESH,
         _ => GREY,
     };
@@ -157,5 +173,14 @@ mod tests {
         assert_eq!(method_look("ssph-j-ia").1, Marker::Triangle);
         assert_eq!(method_look("fvm"), (MESH, Marker::Cross));
         assert_eq!(method_look("gsph-std-none").0, limiter_colour("none"));
+        assert_eq!(
+            method_look("gsph-i-ia-van-leer-hllc"),
+            (riemann_colour("hllc"), Marker::Square)
+        );
+        // "van-leer" ends in "leer", which is no solver's name
+        assert_eq!(
+            method_look("gsph-std-van-leer").0,
+            limiter_colour("van-leer")
+        );
     }
 }

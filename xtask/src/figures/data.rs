@@ -222,10 +222,19 @@ impl Runs {
 /// The position of a method in the study's order: the 18 of the matrix, first-order GSPH,
 /// then the mesh.
 pub fn method_rank(label: &str) -> usize {
-    let all: Vec<String> = sph::Combination::all()
+    let mut all: Vec<String> = sph::Combination::all()
         .iter()
         .map(|c| c.to_string())
         .collect();
+    // then the study's methods with the other Riemann solvers, by solver
+    for &r in &sph::RiemannKind::ALL[1..] {
+        all.extend(
+            sph::Combination::all()
+                .iter()
+                .filter(|c| c.scheme == sph::SchemeKind::Gsph)
+                .map(|c| c.with_riemann(r).to_string()),
+        );
+    }
     all.iter()
         .position(|l| l == label)
         .unwrap_or(if label == "fvm" {

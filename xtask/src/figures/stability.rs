@@ -19,6 +19,8 @@ pub struct Bound {
     scheme: String,
     gradient: String,
     limiter: Option<String>,
+    /// As a run records it: "exact" unless the case names another solver, for gsph only.
+    riemann: Option<String>,
     n: usize,
     t_end: Option<f64>,
     /// "global" unless the case says "block": a run is held only to the bounds of its own
@@ -55,6 +57,8 @@ pub fn bounds(path: &std::path::Path) -> Result<Vec<Bound>> {
                 scheme: s(c, "scheme")?,
                 gradient: s(c, "gradient").unwrap_or_else(|| crate::run::NOT_APPLICABLE.into()),
                 limiter: s(c, "limiter"),
+                riemann: s(c, "riemann")
+                    .or_else(|| (c["scheme"].as_str() == Some("gsph")).then(|| "exact".into())),
                 n: c["n"].as_u64()? as usize,
                 t_end: c["t_end"].as_f64(),
                 timestep: s(c, "timestep").unwrap_or_else(|| "global".into()),
@@ -86,6 +90,7 @@ pub fn verdict(run: &Run, bounds: &[Bound]) -> Verdict {
             && b.scheme == s.scheme
             && b.gradient == s.gradient
             && b.limiter == s.limiter
+            && b.riemann == s.riemann
             && b.n == s.n
             && b.t_end.is_none_or(|t| t == s.t_end)
             && b.timestep == s.timestep
@@ -271,6 +276,7 @@ mod tests {
             scheme: "ssph".into(),
             gradient: "std".into(),
             limiter: None,
+            riemann: None,
             n: 12,
             t_end: None,
             timestep: timestep.into(),

@@ -111,8 +111,8 @@ pub struct Selection {
     #[arg(long, allow_negative_numbers = true, value_parser = crate::args::positive_int)]
     pub n: Option<usize>,
     /// Only these schemes (comma-separated: ssph, disph, gsph, fvm). The mesh (fvm) runs at
-    /// the preset's mesh resolutions, and is left out when --gradients, --limiters or
-    /// --first-order narrow the selection to particle choices.
+    /// the preset's mesh resolutions, and is left out when --gradients, --limiters, --riemann
+    /// or --first-order narrow the selection to particle choices.
     #[arg(long, value_delimiter = ',')]
     pub schemes: Option<Vec<String>>,
     /// Only these gradients (comma-separated: std, j-ia, i-ia).
@@ -122,6 +122,11 @@ pub struct Selection {
     /// Applies to gsph cases only; "none" implies --first-order.
     #[arg(long, value_delimiter = ',')]
     pub limiters: Option<Vec<String>>,
+    /// Only these GSPH Riemann solvers (comma-separated: exact, hllc, hll, pvrs, trrs, tsrs);
+    /// applies to gsph cases only, as --limiters. The preset names which combinations have
+    /// which (its `riemann` group: GSPH i-IA van Leer with each approximate solver).
+    #[arg(long, value_delimiter = ',')]
+    pub riemann: Option<Vec<String>>,
     /// Also run first-order GSPH (limiter none) with every gradient.
     #[arg(long)]
     pub first_order: bool,
@@ -230,6 +235,7 @@ impl Selection {
             schemes: self.schemes.clone(),
             gradients: self.gradients.clone(),
             limiters: self.limiters.clone(),
+            riemann: self.riemann.clone(),
             first_order: self.first_order,
             n: self.n,
             timestep: self.timestep.clone(),

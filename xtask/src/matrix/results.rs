@@ -11,6 +11,7 @@ use std::process::ExitCode;
 use super::Selection;
 use crate::cases::Case;
 use crate::record::{RunRecord, read_record, write_atomic, write_json};
+use crate::solver::Method;
 
 /// What is on disk for a case.
 #[derive(Clone, Debug, PartialEq)]
@@ -161,12 +162,13 @@ pub fn collect(args: CollectArgs) -> Result<ExitCode> {
 }
 
 /// The fixed leading columns of results.csv; metric columns follow, sorted by name.
-pub const FIXED_COLUMNS: [&str; 22] = [
+pub const FIXED_COLUMNS: [&str; 23] = [
     "id",
     "problem",
     "scheme",
     "gradient",
     "limiter",
+    "riemann",
     "n",
     "t_end",
     "timestep",
@@ -209,6 +211,10 @@ pub fn results_table(rows: &[Row]) -> (Vec<String>, Vec<Vec<String>>) {
                 c.scheme.to_string(),
                 c.gradient.map(|g| g.to_string()).unwrap_or_default(),
                 c.limiter.map(|l| l.to_string()).unwrap_or_default(),
+                match c.scheme {
+                    Method::Sph(sph::SchemeKind::Gsph) => c.riemann.to_string(),
+                    _ => String::new(),
+                },
                 c.n.to_string(),
             ];
             match &r.outcome {
@@ -304,6 +310,8 @@ pub(super) fn results_json(rows: &[Row]) -> Result<serde_json::Value> {
                         "scheme": r.case.scheme.to_string(),
                         "gradient": r.case.gradient.map(|g| g.name()),
                         "limiter": r.case.limiter.map(|l| l.name()),
+                        "riemann": (r.case.scheme == Method::Sph(sph::SchemeKind::Gsph))
+                            .then(|| r.case.riemann.name()),
                         "n": r.case.n,
                         "t_end": r.case.t_end,
                     },

@@ -22,6 +22,7 @@ pub(crate) fn case(
         scheme: s.into(),
         gradient: Some(g),
         limiter: l,
+        riemann: Default::default(),
         n,
         t_end: None,
         timestep: TimeStepping::Global,
@@ -91,9 +92,11 @@ fn args(extra: &[&str]) -> MatrixArgs {
 
 #[test]
 fn presets_expand_to_their_cases() {
-    // the quick preset: sod with the study's 18 combinations and the mesh
+    // the quick preset: sod with the study's 18 combinations, the 5 approximate Riemann
+    // solvers and the mesh
     let sod = select(&args(&["--problems", "sod"])).unwrap();
-    assert_eq!(sod.len(), 19);
+    assert_eq!(sod.len(), 24);
+    assert_eq!(sod[18].id(), "sod-gsph-i-ia-van-leer-hllc-n400");
     assert_eq!(sod[0].id(), "sod-ssph-std-n400");
     assert_eq!(sod.last().unwrap().id(), "sod-fvm-n400");
     let mesh = select(&args(&["--problems", "sod", "--schemes", "fvm,ssph"])).unwrap();
@@ -102,8 +105,11 @@ fn presets_expand_to_their_cases() {
         select(&args(&["--problems", "sod", "--first-order"]))
             .unwrap()
             .len(),
-        21
+        26
     );
+    let hllc = select(&args(&["--problems", "sod", "--riemann", "hllc"])).unwrap();
+    assert_eq!(hllc.len(), 6 + 1);
+    assert_eq!(hllc[6].id(), "sod-gsph-i-ia-van-leer-hllc-n400");
     let only = select(&args(&[
         "--problems",
         "sod",

@@ -1316,6 +1316,7 @@ impl<const D: usize> Simulation<D> {
             beta: self.cfg.beta,
         };
         let beta = self.cfg.beta;
+        let riemann = self.cfg.riemann.unwrap_or_default();
         let (kscale, h) = (&mut self.kscale, &self.h);
         let (f, p, rho, terms) = (&self.f, &self.p, &self.rho, &mut self.terms);
         let scheme = self.cfg.scheme;
@@ -1363,6 +1364,7 @@ impl<const D: usize> Simulation<D> {
             ($limiter:expr) => {{
                 let scheme = Gsph {
                     limiter: $limiter,
+                    riemann,
                     beta,
                     frho2: terms,
                 };
@@ -1618,6 +1620,7 @@ mod tests {
         <Gsph<FirstOrder> as Formulation<2>>::pair_factors(&sim.f, &sim.p, &sim.rho, &mut frho2);
         let scheme = Gsph {
             limiter: lim,
+            riemann: Default::default(),
             beta: 3.0,
             frho2: &frho2,
         };

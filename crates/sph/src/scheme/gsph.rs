@@ -1,5 +1,5 @@
 //! Godunov SPH in the Cha & Whitworth (2003) form (physics.md §4.1): one 1D Riemann problem
-//! per pair along e_ij, solved exactly, with MUSCL reconstruction of rho, P and v.e at the
+//! per pair along e_ij, solved exactly (or by an approximate solver, §6.5), with MUSCL reconstruction of rho, P and v.e at the
 //! pair midpoint (Murante et al. 2011 style, §4.3), and no artificial viscosity.
 //!
 //!   dv_i/dt = -sum_j m_j p*_ij G_ij,   du_i/dt = -sum_j m_j p*_ij G_ij.(V*_ij - v_i)
@@ -11,11 +11,11 @@
 //! Riemann solver all map (i, j) to (j, i) by exact negations.
 
 use super::{Force, Formulation, PairInput, Pairwise, gradh_under_gradient};
-use crate::config::SolverConfig;
+use crate::config::{RiemannKind, SolverConfig};
 use crate::domain::Vector;
 use crate::gradient::PairGradient;
 use crate::limiter::{Limiter, reconstruct};
-use crate::riemann::{Primitive, star_pu};
+use crate::riemann::{Exact, Hll, Hllc, Primitive, Pvrs, RiemannSolver, Trrs, Tsrs};
 use crate::smoothing::Near;
 use rayon::prelude::*;
 
@@ -32,6 +32,9 @@ pub struct PairStar {
 #[derive(Clone, Copy, Debug)]
 pub struct Gsph<'a, L> {
     pub limiter: L,
+    /// Chosen per pair by a match that every pair of a run takes the same way (a branch the
+    /// processor predicts), so that the solvers add no monomorphised copies of the loops.
+    pub riemann: RiemannKind,
     /// Signal-velocity coefficient of the timestep estimate.
     pub beta: f64,
     /// f_i / rho_i^2 per particle ([`Formulation::pair_factors`]).
@@ -61,7 +64,7 @@ impl<L, const D: usize> Formulation<D> for Gsph<'_, L> {
 /// (`e = dx / r`, passed with `1 / r` as the record computed them).
 #[inline(always)]
 fn solve_pair<L: Limiter, const D: usize>(
-    lim: &L,
+    scheme: &Gsph<'_, L>,
     inp: &PairInput<'_, D>,
     i: usize,
     j: usize,
@@ -91,7 +94,7 @@ fn solve_pair<L: Limiter, const D: usize>(
         let di = (0.5 * (1.0 - ci * dt * inv_r)).clamp(0.0, 0.5);
         let dj = (0.5 * (1.0 - cj * dt * inv_r)).clamp(0.0, 0.5);
         let (rho_r, rho_l) = reconstruct(
-            lim,
+            &scheme.limiter,
             right.rho,
             left.rho,
             dx.dot(&mi.grad_rho),
@@ -100,7 +103,7 @@ fn solve_pair<L: Limiter, const D: usize>(
             dj,
         );
         let (p_r, p_l) = reconstruct(
-            lim,
+            &scheme.limiter,
             right.p,
             left.p,
             dx.dot(&mi.grad_p),
@@ -109,7 +112,7 @@ fn solve_pair<L: Limiter, const D: usize>(
             dj,
         );
         let (u_r, u_l) = reconstruct(
-            lim,
+            &scheme.limiter,
             right.u,
             left.u,
             e.dot(&(mi.grad_v * dx)),
@@ -136,7 +139,14 @@ fn solve_pair<L: Limiter, const D: usize>(
     let gamma = inp.gamma;
     let c_r = (gamma * right.p / right.rho).sqrt();
     let c_l = (gamma * left.p / left.rho).sqrt();
-    let (p, u) = star_pu(left, c_l, right, c_r, gamma);
+    let (p, u) = match scheme.riemann {
+        RiemannKind::Exact => Exact.star(left, c_l, right, c_r, gamma),
+        RiemannKind::Hllc => Hllc.star(left, c_l, right, c_r, gamma),
+        RiemannKind::Hll => Hll.star(left, c_l, right, c_r, gamma),
+        RiemannKind::Pvrs => Pvrs.star(left, c_l, right, c_r, gamma),
+        RiemannKind::Trrs => Trrs.star(left, c_l, right, c_r, gamma),
+        RiemannKind::Tsrs => Tsrs.star(left, c_l, right, c_r, gamma),
+    };
     PairStar { p, u, first_order }
 }
 
@@ -179,7 +189,7 @@ impl<L: Limiter, const D: usize> Pairwise<D> for Gsph<'_, L> {
         let dx = inp.geo.dx(i, j);
         let inv_r = 1.0 / r;
         let e = dx * inv_r;
-        let star = solve_pair(&self.limiter, inp, i, j, &dx, inv_r, &e);
+        let star = solve_pair(self, inp, i, j, &dx, inv_r, &e);
         let (gi, gj) = grad.pair(i, j, &dx, r);
         let (vi, vj) = (inp.v[i], inp.v[j]);
         let vbar = (vi + vj) * 0.5;
