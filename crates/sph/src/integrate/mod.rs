@@ -317,6 +317,80 @@ impl Timing {
     }
 }
 
+/// The simulation of one of the three dimensions, as its own type.
+enum Dims<'a> {
+    One(&'a mut Simulation<1>),
+    Two(&'a mut Simulation<2>),
+    Three(&'a mut Simulation<3>),
+}
+
+/// The passes' entry points, implemented for D = 1, 2 and 3 by non-generic functions.
+///
+/// Every pass is generic in the dimension, and inside it in the kernel, scheme, gradient and
+/// limiter. Rust compiles a generic function again in every crate that instantiates it
+/// (optimised builds share no instances across crates), so each crate that ran a simulation
+/// (the xtask binary, the problems and sph test suites) used to compile the whole solver
+/// again: most of CI's build. The public methods reach the passes only through these
+/// functions, whose code is generated once, in this crate.
+trait Entry {
+    fn evaluate_entry(&mut self) -> Result<(), FailureReason>;
+    fn forces_entry(&mut self);
+    fn kdk_entry(&mut self, dt: f64) -> Result<(), FailureReason>;
+    fn block_step_entry(&mut self) -> Result<(), FailureReason>;
+    fn plan_cycle_entry(&mut self) -> Result<(), FailureReason>;
+}
+
+macro_rules! entries {
+    ($($d:literal),*) => {$(
+        impl Entry for Simulation<$d> {
+            #[inline(never)]
+            fn evaluate_entry(&mut self) -> Result<(), FailureReason> {
+                self.evaluate()
+            }
+            #[inline(never)]
+            fn forces_entry(&mut self) {
+                self.forces()
+            }
+            #[inline(never)]
+            fn kdk_entry(&mut self, dt: f64) -> Result<(), FailureReason> {
+                self.kdk(dt)
+            }
+            #[inline(never)]
+            fn block_step_entry(&mut self) -> Result<(), FailureReason> {
+                self.block_step()
+            }
+            #[inline(never)]
+            fn plan_cycle_entry(&mut self) -> Result<(), FailureReason> {
+                self.plan_cycle()
+            }
+        }
+    )*};
+}
+entries!(1, 2, 3);
+
+/// `Simulation<D>` as the concrete type it is (`D` is checked by `Simulation::new`).
+macro_rules! by_dim {
+    ($sim:expr, |$s:ident| $body:expr) => {
+        match $sim.dims() {
+            Dims::One($s) => $body,
+            Dims::Two($s) => $body,
+            Dims::Three($s) => $body,
+        }
+    };
+}
+
+impl<const D: usize> Simulation<D> {
+    fn dims(&mut self) -> Dims<'_> {
+        let any: &mut dyn std::any::Any = self;
+        match D {
+            1 => Dims::One(any.downcast_mut().expect("D = 1")),
+            2 => Dims::Two(any.downcast_mut().expect("D = 2")),
+            3 => Dims::Three(any.downcast_mut().expect("D = 3")),
+            _ => unreachable!("Simulation::new accepts 1, 2 or 3 dimensions"),
+        }
+    }
+}
+
 impl<const D: usize> Simulation<D> {
     /// Validate the configuration and state, then evaluate forces at t = 0.
     pub fn new(
@@ -407,7 +481,7 @@ impl<const D: usize> Simulation<D> {
         for x in &mut sim.x {
             sim.domain.wrap(x);
         }
-        let first = sim.evaluate();
+        let first = by_dim!(sim, |s| s.evaluate_entry());
         sim.stop_clock();
         first.map_err(|r| ConfigError::State(format!("initial state: {r}")))?;
         Ok(sim)
@@ -1266,7 +1340,7 @@ impl<const D: usize> Simulation<D> {
 
     /// Redo the whole evaluation (neighbours, h, density, forces) at the current state.
     pub fn recompute(&mut self) -> Result<(), FailureReason> {
-        let done = self.evaluate();
+        let done = by_dim!(self, |s| s.evaluate_entry());
         self.stop_clock();
         done
     }
@@ -1275,7 +1349,7 @@ impl<const D: usize> Simulation<D> {
     /// pair interactions it evaluated (for benchmarks).
     pub fn recompute_forces(&mut self) -> u64 {
         let before = self.counters.pairs;
-        self.forces();
+        by_dim!(self, |s| s.forces_entry());
         self.stop_clock();
         self.counters.pairs - before
     }
@@ -1471,8 +1545,8 @@ impl<const D: usize> Stepper for Simulation<D> {
     fn step(&mut self, dt: f64) -> Result<(), FailureReason> {
         self.dt_last = dt;
         let done = match self.blocks {
-            None => self.kdk(dt),
-            Some(_) => self.block_step(),
+            None => by_dim!(self, |s| s.kdk_entry(dt)),
+            Some(_) => by_dim!(self, |s| s.block_step_entry()),
         };
         self.stop_clock();
         done.map_err(|r| relabel(r, &self.id))
@@ -1481,7 +1555,9 @@ impl<const D: usize> Stepper for Simulation<D> {
     fn set_horizon(&mut self, target: f64) -> Result<(), FailureReason> {
         self.horizon = target;
         let planned = match &self.blocks {
-            Some(b) if !b.planned => self.plan_cycle().map_err(|r| relabel(r, &self.id)),
+            Some(b) if !b.planned => {
+                by_dim!(self, |s| s.plan_cycle_entry()).map_err(|r| relabel(r, &self.id))
+            }
             _ => Ok(()),
         };
         self.stop_clock();
