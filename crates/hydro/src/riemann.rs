@@ -150,8 +150,8 @@ fn wave_speeds(l: Primitive, c_l: f64, r: Primitive, c_r: f64, gamma: f64) -> (f
 
 #[cfg(test)]
 mod tests {
+    use super::exact::tests::Lcg;
     use super::*;
-    use crate::math;
 
     type StarFn = fn(Primitive, f64, Primitive, f64, f64) -> (f64, f64);
 
@@ -258,24 +258,6 @@ mod tests {
                 "hll" => assert!(p < 0.6, "{name} {p}"),
                 _ => assert!(p <= exact.p, "{name} {p}"),
             }
-        }
-    }
-
-    /// Knuth MMIX LCG: rho, p log-uniform in [1/range, range], u uniform in [-umax, umax].
-    struct Lcg(u64);
-
-    impl Lcg {
-        fn uniform(&mut self) -> f64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-        fn state(&mut self, range: f64, umax: f64) -> Primitive {
-            let rho = math::powf(range, 2.0 * self.uniform() - 1.0);
-            let p = math::powf(range, 2.0 * self.uniform() - 1.0);
-            Primitive::new(rho, umax * (2.0 * self.uniform() - 1.0), p)
         }
     }
 

@@ -674,7 +674,7 @@ fn isentrope(a: Primitive, c_a: f64, c: f64, u: f64, g: f64) -> Primitive {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
     const G: f64 = 1.4;
@@ -1252,10 +1252,10 @@ mod tests {
     }
 
     /// Knuth MMIX LCG.
-    struct Lcg(u64);
+    pub(in crate::riemann) struct Lcg(pub(in crate::riemann) u64);
 
     impl Lcg {
-        fn uniform(&mut self) -> f64 {
+        pub(in crate::riemann) fn uniform(&mut self) -> f64 {
             self.0 = self
                 .0
                 .wrapping_mul(6364136223846793005)
@@ -1266,7 +1266,7 @@ mod tests {
             math::powf(range, 2.0 * self.uniform() - 1.0)
         }
         /// rho, p log-uniform in [1/range, range], u uniform in [-umax, umax]
-        fn state(&mut self, range: f64, umax: f64) -> Primitive {
+        pub(in crate::riemann) fn state(&mut self, range: f64, umax: f64) -> Primitive {
             let rho = self.log_uniform(range);
             let p = self.log_uniform(range);
             let u = umax * (2.0 * self.uniform() - 1.0);
