@@ -84,13 +84,18 @@ pub fn verdict(run: &Run, bounds: &[Bound]) -> Verdict {
         return Verdict::Failed(t);
     }
     let s = &run.rec.spec;
+    // records from before the Riemann-solver axis name none: theirs was the exact solver
+    let riemann = s
+        .riemann
+        .clone()
+        .or_else(|| (s.scheme == "gsph").then(|| "exact".into()));
     let mut checked = false;
     for b in bounds.iter().filter(|b| {
         b.problem == s.problem
             && b.scheme == s.scheme
             && b.gradient == s.gradient
             && b.limiter == s.limiter
-            && b.riemann == s.riemann
+            && b.riemann == riemann
             && b.n == s.n
             && b.t_end.is_none_or(|t| t == s.t_end)
             && b.timestep == s.timestep
@@ -297,6 +302,51 @@ mod tests {
             let run = crate::figures::data::Run::from_record(Default::default(), rec);
             assert_eq!(verdict(&run, &bounds), want, "{ts:?}");
         }
+    }
+
+    /// A GSPH bound names its Riemann solver ("exact" when the case names none): a record
+    /// from before the axis (none recorded) is held to it, another solver's run is not.
+    #[test]
+    fn a_gsph_run_is_held_to_the_bounds_of_its_own_riemann_solver() {
+        use crate::matrix::tests::{case, record};
+        use sph::{GradientKind, LimiterKind, RiemannKind, SchemeKind};
+        let bounds = [Bound {
+            problem: "sod".into(),
+            scheme: "gsph".into(),
+            gradient: "std".into(),
+            limiter: Some("van-leer".into()),
+            riemann: Some("exact".into()),
+            n: 400,
+            t_end: None,
+            timestep: "global".into(),
+            max: vec![("l1_rho".into(), 0.01)],
+            min: vec![],
+        }];
+        let c = case(
+            "sod",
+            SchemeKind::Gsph,
+            GradientKind::Std,
+            Some(LimiterKind::VanLeer),
+            400,
+        );
+        let judge = |c: &crate::cases::Case, old: bool| {
+            let mut rec = record(c, &[("l1_rho", 0.02)], None);
+            if old {
+                rec.spec.riemann = None;
+            }
+            verdict(
+                &crate::figures::data::Run::from_record(Default::default(), rec),
+                &bounds,
+            )
+        };
+        let over = Verdict::Inaccurate("l1_rho".into());
+        assert_eq!(judge(&c, false), over);
+        assert_eq!(judge(&c, true), over);
+        let hllc = crate::cases::Case {
+            riemann: RiemannKind::Hllc,
+            ..c
+        };
+        assert_eq!(judge(&hllc, false), Verdict::Ok(false));
     }
 
     #[test]
