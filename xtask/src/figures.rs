@@ -69,6 +69,8 @@ Figures (each written as NAME.png and NAME.svg):
   blob-slices       blob: density in the plane through the cloud's axis at a few times
   pareto-P          error against wall time per problem, with the Pareto front
   stability-map     problem x method: ok / over a verify bound / failed / not run
+  riemann-solvers   Sod and KH: GSPH i-IA van Leer's error against wall time, one line per
+                    Riemann solver (--riemann) through its resolutions
 Maps are SPH interpolants with each particle's h (mesh cells painted as they are), in
 viridis with a colour bar. Exit status: 0 when every figure was written or skipped for lack
 of runs, 1 when a figure failed, 2 for bad input (a missing directory, no readable run).";
@@ -187,6 +189,7 @@ fn singles() -> Vec<(&'static str, Option<&'static str>, Make)> {
         ("blob-fraction", Some("blob"), series::blob_fraction),
         ("blob-slices", Some("blob"), maps::blob_slices),
         ("stability-map", None, stability::stability_map),
+        ("riemann-solvers", None, pareto::riemann_solvers),
     ]
 }
 

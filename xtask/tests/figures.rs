@@ -69,6 +69,21 @@ fn figures_from_a_tiny_runs_directory() {
             "60",
         ],
     );
+    case(
+        &runs,
+        "sod-gsph-i-ia-van-leer-hllc-n60",
+        &[
+            "sod",
+            "--scheme",
+            "gsph",
+            "--gradient",
+            "i-ia",
+            "--riemann",
+            "hllc",
+            "--n",
+            "60",
+        ],
+    );
     case(&runs, "sod-ssph-std-n120", &["sod", "--n", "120"]);
     case(
         &runs,
@@ -103,6 +118,7 @@ fn figures_from_a_tiny_runs_directory() {
         "pareto-sod",
         "pareto-square",
         "stability-map",
+        "riemann-solvers",
     ] {
         for ext in ["png", "svg"] {
             let f = out.join(format!("{name}.{ext}"));
@@ -113,6 +129,12 @@ fn figures_from_a_tiny_runs_directory() {
         let svg = fs::read_to_string(out.join(format!("{name}.svg"))).unwrap();
         assert!(svg.trim_end().ends_with("</svg>"), "{name}");
     }
+    // one line per Riemann solver (the exact one and HLLC here); KH has no runs
+    let svg = fs::read_to_string(out.join("riemann-solvers.svg")).unwrap();
+    assert!(
+        svg.contains("\nhllc\n") && svg.contains("\nexact\n"),
+        "{svg}"
+    );
     // the map embeds its bitmap in the SVG
     let svg = fs::read_to_string(out.join("square-maps.svg")).unwrap();
     assert!(svg.contains("data:image/png;base64,"));

@@ -195,3 +195,86 @@ pub fn pareto(ctx: &Ctx, problem: &str) -> Result<Made> {
     };
     Ok(Made::Files(ctx.render(&fig, &format!("pareto-{problem}"))?))
 }
+
+/// `riemann-solvers`: GSPH i-IA van Leer with each Riemann solver (the preset group
+/// `riemann` and the exact solver), error against wall time on Sod and KH, one line per
+/// solver through its resolutions.
+pub fn riemann_solvers(ctx: &Ctx) -> Result<Made> {
+    let mut plots = Vec::new();
+    let mut side: Vec<Entry> = Vec::new();
+    let mut missing = Vec::new();
+    for problem in ["sod", "kh"] {
+        let (error, ylabel) = match measure(problem) {
+            Ok(x) => x,
+            Err(why) => {
+                missing.push(why);
+                continue;
+            }
+        };
+        let runs: Vec<&Run> = ctx
+            .runs
+            .of(problem)
+            .into_iter()
+            .filter(|r| {
+                let s = &r.rec.spec;
+                r.ok()
+                    && s.scheme == "gsph"
+                    && s.gradient == "i-ia"
+                    && s.limiter.as_deref() == Some("van-leer")
+            })
+            .collect();
+        let mut lines: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+        for r in &runs {
+            let Some(e) = error(r).filter(|&e| e > 0.0) else {
+                continue;
+            };
+            let solver = r.rec.spec.riemann.clone().unwrap_or("exact".into());
+            let at = (r.rec.wall_seconds, e);
+            match lines.iter_mut().find(|l| l.0 == solver) {
+                Some(l) => l.1.push(at),
+                None => lines.push((solver, vec![at])),
+            }
+        }
+        if lines.is_empty() {
+            missing.push(format!("no finished GSPH i-IA van Leer {problem} run"));
+            continue;
+        }
+        let all = || lines.iter().flat_map(|l| l.1.iter());
+        let (Some(x), Some(y)) = (
+            Axis::fit(all().map(|p| p.0), true, 0.12),
+            Axis::fit(all().map(|p| p.1), true, 0.1),
+        ) else {
+            continue;
+        };
+        let title = format!("{problem}: GSPH i-IA van Leer by Riemann solver");
+        let mut plot = Plot::new(title, x, y, "wall time (s, as recorded)", &ylabel);
+        for (solver, mut pts) in lines {
+            // through the resolutions in the order of their cost
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let c = match solver.as_str() {
+                "exact" => colour::limiter_colour("van-leer"),
+                s => colour::riemann_colour(s),
+            };
+            let entry = Entry::line(solver.clone(), c, 2, false).with_marker(Marker::Square);
+            if !side.iter().any(|e| e.label == solver) {
+                side.push(entry.clone());
+            }
+            let last = *pts.last().expect("a line has a point");
+            plot.labels.push((last.0, last.1, solver));
+            plot.series.push(Series::new(entry, pts));
+        }
+        plots.push(plot);
+    }
+    if plots.is_empty() {
+        return Ok(Made::skipped(missing.join("; ")));
+    }
+    let cols = plots.len();
+    let fig = Sheet {
+        title: "Riemann solvers of GSPH: error against cost (one point per resolution)".into(),
+        size: (600 * cols as u32 + 200, 560),
+        cols,
+        plots,
+        side: Some((170, side)),
+    };
+    Ok(Made::Files(ctx.render(&fig, "riemann-solvers")?))
+}
