@@ -148,12 +148,8 @@ fn run_of(
         t_end,
         timestep: sph::TimeStepping::Global,
     };
-    anyhow::ensure!(
-        run.riemann == sph::RiemannKind::Exact || run.scheme == Method::Sph(sph::SchemeKind::Gsph),
-        "riemann '{}' only applies to gsph",
-        run.riemann
-    );
-    // the resolution, times and memory need, as a run would check them before starting
+    // the resolution, times and memory need, and the options the method takes (a Riemann
+    // solver for gsph only), as a run would check them before starting
     run.options(0, true).check()?;
     Ok(run)
 }

@@ -1,6 +1,6 @@
 //! Godunov SPH in the Cha & Whitworth (2003) form (physics.md §4.1): one 1D Riemann problem
-//! per pair along e_ij, solved exactly (or by an approximate solver, §6.5), with MUSCL reconstruction of rho, P and v.e at the
-//! pair midpoint (Murante et al. 2011 style, §4.3), and no artificial viscosity.
+//! per pair along e_ij, solved exactly (or by an approximate solver, docs/methods.md §6.5),
+//! with MUSCL reconstruction of rho, P and v.e at the pair midpoint (Murante et al. 2011 style, §4.3), and no artificial viscosity.
 //!
 //!   dv_i/dt = -sum_j m_j p*_ij G_ij,   du_i/dt = -sum_j m_j p*_ij G_ij.(V*_ij - v_i)
 //!   G_ij = f_i gW(h_i)/rho_i^2 + f_j gW(h_j)/rho_j^2
